@@ -4,6 +4,22 @@ A companion to python-control for the design of Theorem 1 (LMI 14) and the simul
 resulting closed loop with its true time-varying delay and uncertainty.
 """
 
+from .design import ControllerObserver, dobc_design, verify_certificate
+from .exceptions import DesignError, InfeasibleLMIError
+from .lmi.certificate import CertificateReport
+from .systems import ExosystemDisturbance, ExosystemWarning, UncertainDelaySystem
+
 __version__ = "0.1.0"
 
-__all__ = ["__version__"]
+__all__ = [
+    "CertificateReport",
+    "ControllerObserver",
+    "DesignError",
+    "ExosystemDisturbance",
+    "ExosystemWarning",
+    "InfeasibleLMIError",
+    "UncertainDelaySystem",
+    "__version__",
+    "dobc_design",
+    "verify_certificate",
+]

@@ -1,0 +1,56 @@
+"""The library's own exceptions."""
+
+from __future__ import annotations
+
+__all__ = ["DesignError", "InfeasibleLMIError"]
+
+
+class DesignError(Exception):
+    """A design could not be produced."""
+
+
+class InfeasibleLMIError(DesignError):
+    """LMI (14) could not be certified feasible, so no gains are returned.
+
+    Raised when the solver's best level t of ``M <= t I`` is not negative, when the solver stops
+    without a solution, or when the solution fails the independent numpy check.
+
+    Attributes
+    ----------
+    status : str
+        The solver's status (e.g. ``"Solved"``, ``"MaxIterations"``).
+    t : float or None
+        The best level t the solver reached (``t < 0`` would certify (14)).
+    alpha : tuple of float or None
+        The alpha_1..alpha_4 at which (14) was posed.
+    reason : str
+        What went wrong, in words.
+    """
+
+    def __init__(
+        self,
+        reason: str,
+        *,
+        status: str = "",
+        t: float | None = None,
+        alpha: tuple[float, ...] | None = None,
+    ) -> None:
+        self.reason = reason
+        self.status = status
+        self.t = t
+        self.alpha = alpha
+        details = []
+        if status:
+            details.append(f"solver status {status!r}")
+        if t is not None:
+            details.append(f"best t = {t:.6g}")
+        if alpha is not None:
+            details.append("alpha = (" + ", ".join(f"{a:g}" for a in alpha) + ")")
+        super().__init__(reason + (f" [{'; '.join(details)}]" if details else ""))
+
+    def __reduce__(self):
+        return (_rebuild_infeasible, (self.reason, self.status, self.t, self.alpha))
+
+
+def _rebuild_infeasible(reason, status, t, alpha):
+    return InfeasibleLMIError(reason, status=status, t=t, alpha=alpha)

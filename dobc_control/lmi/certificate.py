@@ -1,0 +1,196 @@
+"""An independent check of LMI (14) at given matrices, with numpy only (never PICOS).
+
+This is the second transcription of (14): :mod:`.theorem1` writes the same blocks as PICOS
+expressions for the solver, this module writes them as numpy arithmetic for the check. A design is
+trusted only when this check, not the solver's status, says the matrix of (14) is negative
+definite and X, P1_bar, P2 are positive definite.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from .data import Theorem1Data
+
+__all__ = ["CertificateReport", "check_certificate", "lmi14_matrix"]
+
+#: Names of the diagonal blocks of (14), in order; the last three exist only with uncertainty.
+BLOCK_NAMES = ("Lambda11", "Lambda22", "Lambda33", "Lambda44", "E1 block", "D block", "E2 block")
+
+
+@dataclass(frozen=True)
+class CertificateReport:
+    """Verdict on a certificate of Theorem 1, recomputed with numpy.
+
+    Attributes
+    ----------
+    feasible : bool
+        True when the matrix of (14) is negative definite and X, P1_bar, P2 are positive
+        definite at the given matrices.
+    max_eig : float
+        Largest eigenvalue of the matrix of (14) (the design's margin; negative when feasible).
+    positive : dict
+        Smallest eigenvalue of each of X, P1_bar and P2 (all must be positive).
+    block_max_eig : dict
+        Largest eigenvalue of each diagonal block of (14); a positive one is a violation that no
+        off-diagonal coupling can repair.
+    violated_blocks : list of str
+        The diagonal blocks with a non-negative largest eigenvalue.
+    K, L : ndarray
+        The gains the certificate implies, K = Y X^-1 and L = P2^-1 H (Theorem 1), when X and P2
+        are invertible.
+    """
+
+    feasible: bool
+    max_eig: float
+    positive: dict[str, float]
+    block_max_eig: dict[str, float]
+    violated_blocks: list[str]
+    matrix: NDArray = field(repr=False)
+    K: NDArray | None = field(default=None, repr=False)
+    L: NDArray | None = field(default=None, repr=False)
+
+    def __str__(self) -> str:
+        verdict = "satisfies" if self.feasible else "violates"
+        lines = [f"Certificate {verdict} LMI (14): largest eigenvalue {self.max_eig:+.6g}"]
+        lines += [f"  min eig {k}: {v:+.6g}" for k, v in self.positive.items()]
+        lines += [f"  max eig {k}: {v:+.6g}" for k, v in self.block_max_eig.items()]
+        if self.violated_blocks:
+            lines.append("  violated diagonal blocks: " + ", ".join(self.violated_blocks))
+        return "\n".join(lines)
+
+
+def _certificate_matrices(data: Theorem1Data, certificate: Mapping[str, ArrayLike]) -> dict:
+    """Read and shape-check the nine matrices of a certificate."""
+    n, m, q, _, _ = data.sizes
+    expected = {
+        "X": (n, n), "P1_bar": (n, n), "P2": (q, q), "H": (q, n), "Y": (m, n),
+        "Q1_bar": (n, n), "Q2_bar": (n, n), "Q3_bar": (n, n), "Q4_bar": (n, q),
+    }
+    if not isinstance(certificate, Mapping):
+        raise ValueError(
+            f"certificate must be a mapping with keys {', '.join(expected)}; "
+            f"got {type(certificate).__name__}"
+        )
+    missing = [key for key in expected if key not in certificate]
+    if missing:
+        raise ValueError(f"certificate is missing {', '.join(missing)}")
+    values = {}
+    for key, shape in expected.items():
+        try:
+            value = np.array(certificate[key], dtype=float)
+        except (TypeError, ValueError) as exc:
+            raise ValueError(f"certificate[{key!r}] must be a numeric matrix") from exc
+        if value.shape != shape:
+            raise ValueError(f"certificate[{key!r}] must have shape {shape}; got {value.shape}")
+        if not np.all(np.isfinite(value)):
+            raise ValueError(f"certificate[{key!r}] must be finite")
+        values[key] = value
+    for key in ("X", "P1_bar", "P2"):
+        asym = np.abs(values[key] - values[key].T).max(initial=0.0)
+        if asym > 1e-8 * max(1.0, np.abs(values[key]).max(initial=0.0)):
+            raise ValueError(f"certificate[{key!r}] must be symmetric (asymmetry {asym:.3g})")
+    return values
+
+
+def lmi14_matrix(
+    data: Theorem1Data, alpha: tuple[float, float, float, float], certificate: Mapping[str, ArrayLike]
+) -> tuple[NDArray, list[slice]]:
+    """The symmetric matrix of LMI (14) at the given unknowns, and the slices of its blocks.
+
+    Parameters
+    ----------
+    data : Theorem1Data
+    alpha : tuple of 4 floats
+    certificate : mapping
+        X, P1_bar, P2, H, Y, Q1_bar, Q2_bar, Q3_bar, Q4_bar.
+
+    Returns
+    -------
+    M : ndarray
+        The matrix of (14); (14) holds when it is negative definite.
+    slices : list of slice
+        Row (and column) ranges of the diagonal blocks, in the order of ``BLOCK_NAMES``.
+    """
+    c = _certificate_matrices(data, certificate)
+    X, P1, P2, H, Y = c["X"], c["P1_bar"], c["P2"], c["H"], c["Y"]
+    Q1, Q2, Q3, Q4 = c["Q1_bar"], c["Q2_bar"], c["Q3_bar"], c["Q4_bar"]
+    A, Ad, B, W, V = data.A, data.Ad, data.B, data.W, data.V
+    D, E1, E2 = data.Dunc, data.E1, data.E2
+    a1, a2, a3, a4 = alpha
+    n, _, q, p, r = data.sizes
+
+    L11 = A @ X + B @ Y + X @ A.T + Y.T @ B.T + P1 - Q1 - Q1.T + (a1 + a2) * D @ D.T
+    L12 = B @ V - Q4
+    L13 = Ad @ X - Q2 + Q1.T
+    L14 = -Q3 + Q1.T
+    L22 = P2 @ W + W.T @ P2 + H @ B @ V + V.T @ B.T @ H.T
+    L23 = Q4.T
+    L24 = Q4.T
+    L33 = (data.tau_rate - 1) * P1 + Q2 + Q2.T
+    L34 = Q3 + Q2.T
+    L44 = Q3 + Q3.T
+    upper = {
+        (0, 0): L11, (0, 1): L12, (0, 2): L13, (0, 3): L14,
+        (1, 1): L22, (1, 2): L23, (1, 3): L24,
+        (2, 2): L33, (2, 3): L34,
+        (3, 3): L44,
+    }
+    sizes = [n, q, n, n]
+    if data.has_uncertainty:
+        sizes += [r, p, r]
+        upper.update({
+            (0, 4): X @ E1.T, (1, 5): H @ D, (2, 6): X @ E2.T,
+            (4, 4): -np.eye(r) / (1 / a1 + 1 / a3),
+            (5, 5): -np.eye(p) / (a3 + a4),
+            (6, 6): -np.eye(r) / (1 / a2 + 1 / a4),
+        })
+    offsets = np.concatenate([[0], np.cumsum(sizes)])
+    slices = [slice(offsets[k], offsets[k + 1]) for k in range(len(sizes))]
+    M = np.zeros((offsets[-1], offsets[-1]))
+    for (i, j), block in upper.items():
+        M[slices[i], slices[j]] = block
+        if i != j:
+            M[slices[j], slices[i]] = block.T
+    # Diagonal blocks such as L11 are symmetric in exact arithmetic; drop round-off.
+    return 0.5 * (M + M.T), slices
+
+
+def check_certificate(
+    data: Theorem1Data, alpha: tuple[float, float, float, float], certificate: Mapping[str, ArrayLike]
+) -> CertificateReport:
+    """Check (14) at `certificate`: eigenvalues of its matrix, of X, P1_bar, P2 and of each block."""
+    M, slices = lmi14_matrix(data, alpha, certificate)
+    c = _certificate_matrices(data, certificate)
+    max_eig = float(np.linalg.eigvalsh(M)[-1]) if M.size else -np.inf
+    positive = {
+        key: float(np.linalg.eigvalsh(c[key])[0]) if c[key].size else np.inf
+        for key in ("X", "P1_bar", "P2")
+    }
+    block_max = {
+        name: float(np.linalg.eigvalsh(M[s, s])[-1])
+        for name, s in zip(BLOCK_NAMES, slices, strict=False)
+        if s.stop > s.start
+    }
+    violated = [name for name, value in block_max.items() if value >= 0]
+    violated += [f"{key} > 0" for key, value in positive.items() if value <= 0]
+    feasible = max_eig < 0 and all(value > 0 for value in positive.values())
+    K = L = None
+    if positive["X"] > 0:
+        K = np.linalg.solve(c["X"].T, c["Y"].T).T
+    if positive["P2"] > 0 and c["P2"].size:
+        L = np.linalg.solve(c["P2"], c["H"])
+    return CertificateReport(
+        feasible=feasible,
+        max_eig=max_eig,
+        positive=positive,
+        block_max_eig=block_max,
+        violated_blocks=violated,
+        matrix=M,
+        K=K,
+        L=L,
+    )

@@ -1,0 +1,120 @@
+"""LMI (14) of Theorem 1 as a PICOS problem, written block by block as the paper prints it.
+
+The problem is posed for a robust verdict, as MATLAB's ``feasp`` does: minimise t subject to
+
+    M(X, P1_bar, P2, H, Y, Q1_bar..Q4_bar) <= t I,   X, P1_bar, P2 >= -t I,
+    ||Z||_F <= bound for every unknown Z,
+
+so that t < 0 is a strictly feasible point of (14) with X, P1_bar, P2 > 0, and an infeasible
+(14) shows as an optimum t >= 0 instead of a solver failure.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import picos
+
+from .data import Theorem1Data
+
+__all__ = ["UNKNOWNS", "Theorem1Problem", "build_theorem1_problem"]
+
+#: The unknowns of Theorem 1, in the paper's order; also the keys of a certificate.
+UNKNOWNS = ("X", "P1_bar", "P2", "H", "Y", "Q1_bar", "Q2_bar", "Q3_bar", "Q4_bar")
+
+
+@dataclass
+class Theorem1Problem:
+    """A PICOS model of (14) with handles on its unknowns and on the level t."""
+
+    problem: picos.Problem
+    unknowns: dict[str, picos.expressions.AffineExpression]
+    level: picos.RealVariable
+    lmi: picos.expressions.AffineExpression
+
+    def certificate(self) -> dict[str, np.ndarray]:
+        """The unknowns' values after a solve, as numpy arrays keyed as :data:`UNKNOWNS`."""
+        return {key: np.array(var.value, dtype=float).reshape(var.shape) for key, var in
+                self.unknowns.items()}
+
+
+def build_theorem1_problem(
+    data: Theorem1Data, alpha: tuple[float, float, float, float], *, bound: float = 1e4
+) -> Theorem1Problem:
+    """Build LMI (14) of Theorem 1 for the given alpha_1..alpha_4 (Remark 2: fixed, so it is an LMI).
+
+    Parameters
+    ----------
+    data : Theorem1Data
+        Plant, delay-rate bound and exosystem.
+    alpha : tuple of 4 floats
+        The positive constants of Lemma 1 as used in (22)-(25).
+    bound : float
+        Bound on the Frobenius norm of every unknown, which keeps the problem bounded.
+
+    Returns
+    -------
+    Theorem1Problem
+    """
+    n, m, q, p, r = data.sizes
+    a1, a2, a3, a4 = alpha
+    C = picos.Constant
+
+    A, Ad, B = C("A", data.A), C("Ad", data.Ad), C("B", data.B)
+    W, V = C("W", data.W), C("V", data.V)
+    Dunc, E1, E2 = C("D", data.Dunc), C("E1", data.E1), C("E2", data.E2)
+    tau_D = data.tau_rate
+
+    X = picos.SymmetricVariable("X", n)
+    P1 = picos.SymmetricVariable("P1_bar", n)
+    P2 = picos.SymmetricVariable("P2", q)
+    H = picos.RealVariable("H", (q, n))
+    Y = picos.RealVariable("Y", (m, n))
+    Q1 = picos.RealVariable("Q1_bar", (n, n))
+    Q2 = picos.RealVariable("Q2_bar", (n, n))
+    Q3 = picos.RealVariable("Q3_bar", (n, n))
+    Q4 = picos.RealVariable("Q4_bar", (n, q))
+    t = picos.RealVariable("t")
+
+    # The blocks of (14), named as in the paper.
+    L11 = A * X + B * Y + X * A.T + Y.T * B.T + P1 - Q1 - Q1.T + (a1 + a2) * (Dunc * Dunc.T)
+    L12 = B * V - Q4
+    L13 = Ad * X - Q2 + Q1.T
+    L14 = -Q3 + Q1.T
+    L22 = P2 * W + W.T * P2 + H * B * V + V.T * B.T * H.T
+    L23 = Q4.T
+    L24 = Q4.T
+    L33 = (tau_D - 1) * P1 + Q2 + Q2.T
+    L34 = Q3 + Q2.T
+    L44 = Q3 + Q3.T
+
+    rows = [
+        [L11, L12, L13, L14],
+        [L12.T, L22, L23, L24],
+        [L13.T, L23.T, L33, L34],
+        [L14.T, L24.T, L34.T, L44],
+    ]
+    if data.has_uncertainty:
+        # The Schur-complement columns of (14): X E1', H D, X E2' against the scaled identities.
+        rows[0] += [X * E1.T, 0, 0]
+        rows[1] += [0, H * Dunc, 0]
+        rows[2] += [0, 0, X * E2.T]
+        rows[3] += [0, 0, 0]
+        rows += [
+            [E1 * X, 0, 0, 0, -(1 / (1 / a1 + 1 / a3)) * np.eye(r), 0, 0],
+            [0, Dunc.T * H.T, 0, 0, 0, -(1 / (a3 + a4)) * np.eye(p), 0],
+            [0, 0, E2 * X, 0, 0, 0, -(1 / (1 / a2 + 1 / a4)) * np.eye(r)],
+        ]
+    M = picos.block(rows)
+
+    problem = picos.Problem()
+    problem.set_objective("min", t)
+    problem.add_constraint(M << t * picos.I(M.shape[0]))
+    for positive in (X, P1, P2):
+        problem.add_constraint(positive >> -t * picos.I(positive.shape[0]))
+    unknowns = {"X": X, "P1_bar": P1, "P2": P2, "H": H, "Y": Y,
+                "Q1_bar": Q1, "Q2_bar": Q2, "Q3_bar": Q3, "Q4_bar": Q4}
+    for var in unknowns.values():
+        problem.add_constraint(abs(var) <= bound)
+    return Theorem1Problem(problem=problem, unknowns=unknowns, level=t, lmi=M)

@@ -1,0 +1,555 @@
+"""The two models of the paper: the uncertain delay plant (1)-(4) and the exosystem (6).
+
+Both are :class:`control.StateSpace` subclasses, so that python-control's functions (``poles``,
+``interconnect``, printing, ...) apply to them, and both carry their extra data through pickling
+and :meth:`copy` (a plain ``StateSpace`` of python-control 0.10.2 does neither).
+
+Every constructor validates its input and names the offending argument in its error.
+"""
+
+from __future__ import annotations
+
+import warnings
+from collections.abc import Callable, Sequence
+from typing import Any
+
+import control as ct
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+__all__ = [
+    "ExosystemDisturbance",
+    "ExosystemWarning",
+    "UncertainDelaySystem",
+]
+
+# Number of points, and the horizon, on which a callable tau(t) or F(t) is checked against (2), (4).
+_CHECK_POINTS = 2001
+_CHECK_HORIZON = 20.0
+_TOL = 1e-9
+
+
+class ExosystemWarning(UserWarning):
+    """The exosystem is not neutrally stable, as the paper assumes of (6)."""
+
+
+def as_matrix(value: ArrayLike, name: str, shape: tuple[int | None, int | None]) -> NDArray:
+    """Return `value` as a finite 2-D float array of the expected shape.
+
+    Parameters
+    ----------
+    value : array_like
+        The data. A 1-D array is accepted only where one of the expected dimensions is 1.
+    name : str
+        The argument's name, used in error messages.
+    shape : tuple of (int or None)
+        Expected (rows, columns); ``None`` accepts any size.
+
+    Raises
+    ------
+    ValueError
+        If the data is not numeric, not finite, or not of the expected shape.
+    """
+    try:
+        array = np.array(value, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"{name} must be a numeric matrix; got {value!r}") from exc
+    rows, cols = shape
+    if array.ndim == 0 and rows in (None, 1) and cols in (None, 1):
+        array = array.reshape(1, 1)
+    elif array.ndim == 1:
+        if cols == 1 and rows in (None, array.size):
+            array = array.reshape(-1, 1)
+        elif rows in (None, 1) and cols in (None, array.size):
+            array = array.reshape(1, -1)
+    if array.ndim != 2:
+        raise ValueError(f"{name} must be a 2-D matrix; got an array of shape {array.shape}")
+    expected = tuple("any" if s is None else s for s in shape)
+    if (rows is not None and array.shape[0] != rows) or (
+        cols is not None and array.shape[1] != cols
+    ):
+        raise ValueError(
+            f"{name} must have shape ({expected[0]}, {expected[1]}); got {array.shape}"
+        )
+    if not np.all(np.isfinite(array)):
+        raise ValueError(f"{name} must have finite entries only")
+    return array
+
+
+class PicklableStateSpace(ct.StateSpace):
+    """A :class:`control.StateSpace` that pickles, copies and keeps its subclass.
+
+    python-control 0.10.2 keeps lambdas inside every ``StateSpace``, so the plain class cannot be
+    pickled (and so cannot be sent to a process pool). This class rebuilds itself from its
+    matrices, signal names and the extra keywords of a subclass (:meth:`_extra_state`).
+    """
+
+    def _extra_state(self) -> dict[str, Any]:
+        """Keyword arguments, beyond the matrices and names, needed to rebuild the object."""
+        return {}
+
+    def _rebuild_arguments(self) -> tuple[tuple, dict[str, Any]]:
+        """Positional and keyword arguments that recreate this system."""
+        kwargs = {
+            "name": self.name,
+            "inputs": self.input_labels,
+            "outputs": self.output_labels,
+            "states": self.state_labels,
+            **self._extra_state(),
+        }
+        if self.dt not in (0, None):
+            kwargs["dt"] = self.dt
+        return (self.A, self.B, self.C, self.D), kwargs
+
+    def __reduce__(self):
+        args, kwargs = self._rebuild_arguments()
+        return _rebuild_system, (type(self), args, kwargs)
+
+
+def _rebuild_system(cls: type, args: tuple, kwargs: dict[str, Any]) -> PicklableStateSpace:
+    return cls(*args, **kwargs)
+
+
+class UncertainDelaySystem(PicklableStateSpace):
+    r"""Uncertain plant with a time-varying state delay, eqs. (1)-(4).
+
+    .. math::
+
+        \dot x(t) = (A + \Delta A(t)) x(t) + (A_d + \Delta A_d(t)) x(t - \tau(t))
+                    + B (u(t) + d(t)),
+        \quad [\Delta A \;\; \Delta A_d] = D_{unc} F(t) [E_1 \;\; E_2], \quad F^T F \le I,
+
+    with :math:`0 \le \tau(t) \le \tau_M` and :math:`\dot\tau(t) \le \tau_D < 1` (2).
+
+    As a ``StateSpace`` it is the nominal, delay-free part (A, B, C, D): the states are measured,
+    so C defaults to the identity and D to zero.
+
+    Parameters
+    ----------
+    A : array_like, shape (n, n)
+        Nominal state matrix.
+    B : array_like, shape (n, m)
+        Input matrix; the disturbance d enters through the same B (matched disturbance).
+    C, D : array_like, optional
+        Output and feed-through matrices of the ``StateSpace`` (default identity and zero).
+    Ad : array_like, shape (n, n), optional
+        Delayed-state matrix :math:`A_d` (default zero).
+    Dunc : array_like, shape (n, p), optional
+        Uncertainty input matrix, the paper's D in (3) (renamed: ``D`` is the feed-through).
+    E1, E2 : array_like, shape (r, n), optional
+        Uncertainty output matrices of (3). They share F(t), so they must have the same number of
+        rows r. Give ``Dunc`` together with at least one of them; a missing one is zero.
+    tau_max : float
+        Upper bound :math:`\tau_M \ge 0` of the delay (2).
+    tau_rate : float
+        Upper bound :math:`\tau_D` on the delay's rate, :math:`0 \le \tau_D < 1` (2).
+    tau : float or callable, optional
+        The true delay used in simulation: a constant or a function ``tau(t)``. Default: the
+        constant ``tau_max``. A callable is checked on a sample of [0, 20] against (2).
+    F : callable, optional
+        The uncertainty realisation ``F(t)``, shape (p, r), used in simulation; default zero. It
+        is checked on a sample of [0, 20] against (4), :math:`\|F(t)\|_2 \le 1`.
+    name, inputs, outputs, states : optional
+        As for :class:`control.StateSpace`.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> import dobc_control as dc
+    >>> plant = dc.UncertainDelaySystem(
+    ...     [[0.0, 1.0], [-2.0, -1.0]], [[0.0], [1.0]], Ad=0.1 * np.eye(2),
+    ...     Dunc=np.eye(2), E1=0.1 * np.eye(2), E2=0.1 * np.eye(2),
+    ...     tau_max=1.0, tau_rate=0.5, tau=lambda t: 0.5 + 0.5 * np.sin(t))
+    >>> plant.nstates, plant.ninputs, plant.tau_max
+    (2, 1, 1.0)
+    """
+
+    def __init__(
+        self,
+        A: ArrayLike,
+        B: ArrayLike,
+        C: ArrayLike | None = None,
+        D: ArrayLike | None = None,
+        *,
+        Ad: ArrayLike | None = None,
+        Dunc: ArrayLike | None = None,
+        E1: ArrayLike | None = None,
+        E2: ArrayLike | None = None,
+        tau_max: float = 0.0,
+        tau_rate: float = 0.0,
+        tau: float | Callable[[float], float] | None = None,
+        F: Callable[[float], ArrayLike] | None = None,
+        **kwargs: Any,
+    ) -> None:
+        A = as_matrix(A, "A", (None, None))
+        n = A.shape[0]
+        if A.shape != (n, n):
+            raise ValueError(f"A must be square; got shape {A.shape}")
+        B = as_matrix(B, "B", (n, None))
+        m = B.shape[1]
+        C = np.eye(n) if C is None else as_matrix(C, "C", (None, n))
+        D = np.zeros((C.shape[0], m)) if D is None else as_matrix(D, "D", (C.shape[0], m))
+        self.Ad = np.zeros((n, n)) if Ad is None else as_matrix(Ad, "Ad", (n, n))
+        self.Dunc, self.E1, self.E2 = _uncertainty_structure(n, Dunc, E1, E2)
+        self.tau_max, self.tau_rate = _delay_bounds(tau_max, tau_rate)
+        self.tau = _checked_delay(tau, self.tau_max, self.tau_rate)
+        self.F = _checked_uncertainty(F, self.Dunc.shape[1], self.E1.shape[0])
+        super().__init__(A, B, C, D, **kwargs)
+
+    @property
+    def has_uncertainty(self) -> bool:
+        """True when the structure (3) is non-trivial."""
+        return self.Dunc.size > 0 and bool(np.any(self.Dunc)) and bool(
+            np.any(self.E1) or np.any(self.E2)
+        )
+
+    def delay(self, t: float) -> float:
+        """The true delay tau(t) used in simulation."""
+        return float(self.tau(t)) if callable(self.tau) else self.tau
+
+    def uncertainty(self, t: float) -> tuple[NDArray, NDArray]:
+        r"""The realised :math:`(\Delta A(t), \Delta A_d(t)) = D_{unc} F(t) (E_1, E_2)`, eq. (3)."""
+        if self.F is None:
+            zero = np.zeros_like(self.A)
+            return zero, zero.copy()
+        DF = self.Dunc @ np.asarray(self.F(t), dtype=float)
+        return DF @ self.E1, DF @ self.E2
+
+    def _extra_state(self) -> dict[str, Any]:
+        return {
+            "Ad": self.Ad,
+            "Dunc": self.Dunc if self.Dunc.size else None,
+            "E1": self.E1 if self.Dunc.size else None,
+            "E2": self.E2 if self.Dunc.size else None,
+            "tau_max": self.tau_max,
+            "tau_rate": self.tau_rate,
+            "tau": self.tau,
+            "F": self.F,
+        }
+
+    def __str__(self) -> str:
+        delay = f"tau(t) = {_describe(self.tau)}"
+        lines = [
+            super().__str__(),
+            "",
+            f"Delay: 0 <= tau(t) <= tau_max = {self.tau_max:g}, "
+            f"d tau/dt <= tau_rate = {self.tau_rate:g}; {delay}",
+            "",
+            "Ad = " + "\n     ".join(str(self.Ad).splitlines()),
+        ]
+        if self.Dunc.size:
+            for label, matrix in (("Dunc", self.Dunc), ("E1", self.E1), ("E2", self.E2)):
+                pad = " " * (len(label) + 3)
+                lines += ["", f"{label} = " + f"\n{pad}".join(str(matrix).splitlines())]
+            lines += ["", f"F(t) = {_describe(self.F)}"]
+        else:
+            lines += ["", "No uncertainty (Dunc, E1, E2 not given)."]
+        return "\n".join(lines)
+
+    def __repr__(self) -> str:
+        size = f"{self.Dunc.shape[1]}x{self.E1.shape[0]}" if self.Dunc.size else "none"
+        return (
+            f"<UncertainDelaySystem {self.name}: states={self.nstates}, inputs={self.ninputs}, "
+            f"outputs={self.noutputs}, tau_max={self.tau_max:g}, tau_rate={self.tau_rate:g}, "
+            f"F={size}>"
+        )
+
+
+class ExosystemDisturbance(PicklableStateSpace):
+    r"""Disturbance generated by a linear exosystem, eq. (6): :math:`\dot\xi = W \xi,\; d = V\xi`.
+
+    A ``StateSpace`` with no inputs, q states :math:`\xi` and m outputs d. The paper assumes a
+    neutrally stable exosystem: an eigenvalue of W with positive real part gives an
+    :class:`ExosystemWarning`.
+
+    Parameters
+    ----------
+    W : array_like, shape (q, q)
+        Exosystem matrix.
+    V : array_like, shape (m, q)
+        Output matrix; m must equal the plant's number of inputs.
+    name, outputs, states : optional
+        As for :class:`control.StateSpace` (outputs default to ``d[j]``, states to ``xi[i]``).
+
+    See Also
+    --------
+    constant, harmonic, harmonics, combine, stack
+
+    Examples
+    --------
+    >>> import dobc_control as dc
+    >>> exo = dc.ExosystemDisturbance.harmonic(1.5)
+    >>> exo.W
+    array([[ 0. ,  1.5],
+           [-1.5,  0. ]])
+    """
+
+    def __init__(self, W: ArrayLike, V: ArrayLike, *args: Any, **kwargs: Any) -> None:
+        W = as_matrix(W, "W", (None, None))
+        q = W.shape[0]
+        if W.shape != (q, q):
+            raise ValueError(f"W must be square; got shape {W.shape}")
+        V = as_matrix(V, "V", (None, q))
+        m = V.shape[0]
+        # Accept the (B, C, D) positions that the generic rebuild passes back.
+        kwargs.pop("inputs", None)
+        kwargs.setdefault("outputs", [f"d[{j}]" for j in range(m)])
+        kwargs.setdefault("states", [f"xi[{i}]" for i in range(q)])
+        growing = np.linalg.eigvals(W).real if q else np.array([])
+        if np.any(growing > 1e-9):
+            warnings.warn(
+                f"W has eigenvalues with positive real part (max {growing.max():.3g}); the paper "
+                "assumes a neutrally stable exosystem (6), and the observer error bound does not "
+                "cover a growing disturbance",
+                ExosystemWarning,
+                stacklevel=2,
+            )
+        # python-control 0.10.2 reshapes an empty (1, 0) matrix to (0, 0), which refuses one
+        # output (or one state) without inputs. Build with one placeholder input, then drop it.
+        super().__init__(W, np.zeros((q, 1)), V, np.zeros((m, 1)), inputs=1, **kwargs)
+        self.B = np.zeros((q, 0))
+        self.D = np.zeros((m, 0))
+        self.set_inputs(0)
+
+    @property
+    def W(self) -> NDArray:
+        """The exosystem matrix W (the StateSpace's A)."""
+        return self.A
+
+    @property
+    def V(self) -> NDArray:
+        """The output matrix V (the StateSpace's C)."""
+        return self.C
+
+    def _rebuild_arguments(self) -> tuple[tuple, dict[str, Any]]:
+        args, kwargs = super()._rebuild_arguments()
+        kwargs.pop("inputs")
+        return (self.W, self.V), kwargs
+
+    def disturbance(self, t: ArrayLike, xi0: ArrayLike) -> NDArray:
+        r"""The disturbance :math:`d(t) = V e^{W t} \xi_0` at times `t`, shape (m, len(t))."""
+        from scipy.linalg import expm
+
+        xi0 = as_matrix(xi0, "xi0", (self.nstates, 1)).ravel()
+        times = np.atleast_1d(np.asarray(t, dtype=float))
+        return np.column_stack([self.V @ expm(self.W * ti) @ xi0 for ti in times])
+
+    def state_from_output(self, d0: ArrayLike) -> NDArray:
+        r"""The least-norm exosystem state with :math:`V \xi = d_0`, i.e. :math:`V^+ d_0`."""
+        d0 = as_matrix(d0, "d0", (self.noutputs, 1)).ravel()
+        return np.linalg.pinv(self.V) @ d0
+
+    @classmethod
+    def constant(cls, outputs: int = 1, **kwargs: Any) -> ExosystemDisturbance:
+        """An unknown constant load on each of `outputs` channels: W = 0, V = I (section 3)."""
+        m = _positive_int(outputs, "outputs")
+        return cls(np.zeros((m, m)), np.eye(m), **kwargs)
+
+    @classmethod
+    def harmonic(cls, omega: float, outputs: int = 1, **kwargs: Any) -> ExosystemDisturbance:
+        r"""A harmonic of known frequency `omega` and unknown amplitude and phase, eq. (7).
+
+        Each of the `outputs` channels has its own oscillator
+        :math:`W = [[0, \omega], [-\omega, 0]]`, read by V = [1, 0].
+        """
+        return cls.harmonics([omega], outputs=outputs, **kwargs)
+
+    @classmethod
+    def harmonics(
+        cls, omegas: Sequence[float], outputs: int = 1, *, constant: bool = False, **kwargs: Any
+    ) -> ExosystemDisturbance:
+        """A sum of harmonics of known frequencies on each channel, plus a constant if asked.
+
+        Parameters
+        ----------
+        omegas : sequence of float
+            Distinct positive frequencies in rad/s.
+        outputs : int
+            Number of channels m; each channel gets its own oscillators.
+        constant : bool
+            Add an unknown constant (a bias) to each channel.
+        """
+        freqs = np.atleast_1d(np.asarray(omegas, dtype=float))
+        if freqs.ndim != 1 or freqs.size == 0 or not np.all(np.isfinite(freqs)):
+            raise ValueError(f"omegas must be a non-empty sequence of finite numbers; got {omegas!r}")
+        if np.any(freqs <= 0):
+            raise ValueError(f"omegas must be positive frequencies in rad/s; got {freqs.tolist()}")
+        if np.unique(freqs).size != freqs.size:
+            raise ValueError(f"omegas must be distinct; got {freqs.tolist()}")
+        m = _positive_int(outputs, "outputs")
+        blocks = [np.array([[0.0, w], [-w, 0.0]]) for w in freqs]
+        reads = [np.array([[1.0, 0.0]]) for _ in freqs]
+        if constant:
+            blocks.append(np.zeros((1, 1)))
+            reads.append(np.ones((1, 1)))
+        W_channel = _block_diag(blocks)
+        V_channel = np.hstack(reads)
+        return cls(np.kron(np.eye(m), W_channel), np.kron(np.eye(m), V_channel), **kwargs)
+
+    @classmethod
+    def combine(cls, *exosystems: ExosystemDisturbance, **kwargs: Any) -> ExosystemDisturbance:
+        """The sum d = d_1 + d_2 + ... of exosystems with the same outputs (block-diagonal W)."""
+        exos = _exosystem_list(exosystems)
+        m = exos[0].noutputs
+        for k, exo in enumerate(exos):
+            if exo.noutputs != m:
+                raise ValueError(
+                    f"exosystems[{k}] has {exo.noutputs} outputs; combine needs the same number "
+                    f"({m}) for all, since their disturbances add (use stack to place them on "
+                    "different channels)"
+                )
+        return cls(_block_diag([e.W for e in exos]), np.hstack([e.V for e in exos]), **kwargs)
+
+    @classmethod
+    def stack(cls, *exosystems: ExosystemDisturbance, **kwargs: Any) -> ExosystemDisturbance:
+        """The stacked disturbance d = [d_1; d_2; ...], each exosystem on its own channels."""
+        exos = _exosystem_list(exosystems)
+        return cls(_block_diag([e.W for e in exos]), _block_diag([e.V for e in exos]), **kwargs)
+
+    def __repr__(self) -> str:
+        return (
+            f"<ExosystemDisturbance {self.name}: states={self.nstates}, "
+            f"outputs={self.noutputs}, eig(W)={np.round(np.linalg.eigvals(self.W), 6).tolist()}>"
+        )
+
+
+# -- validation helpers -------------------------------------------------------------------------
+
+
+def _uncertainty_structure(
+    n: int, Dunc: ArrayLike | None, E1: ArrayLike | None, E2: ArrayLike | None
+) -> tuple[NDArray, NDArray, NDArray]:
+    """Validate (3): Dunc (n, p), E1 and E2 (r, n) with a common r, since they share F(t)."""
+    if Dunc is None:
+        if E1 is not None or E2 is not None:
+            raise ValueError("E1 and E2 need Dunc, the uncertainty input matrix of (3)")
+        return np.zeros((n, 0)), np.zeros((0, n)), np.zeros((0, n))
+    Dunc = as_matrix(Dunc, "Dunc", (n, None))
+    if E1 is None and E2 is None:
+        raise ValueError("Dunc needs E1 or E2, the uncertainty output matrices of (3)")
+    E1 = None if E1 is None else as_matrix(E1, "E1", (None, n))
+    E2 = None if E2 is None else as_matrix(E2, "E2", (None, n))
+    if E1 is not None and E2 is not None and E1.shape[0] != E2.shape[0]:
+        raise ValueError(
+            f"E1 and E2 must have the same number of rows, since [dA dAd] = Dunc F(t) [E1 E2] "
+            f"shares one F(t) (3); got E1 {E1.shape} and E2 {E2.shape}. Pad the smaller one with "
+            "zero rows if that is what is meant"
+        )
+    r = (E1 if E1 is not None else E2).shape[0]
+    E1 = np.zeros((r, n)) if E1 is None else E1
+    E2 = np.zeros((r, n)) if E2 is None else E2
+    return Dunc, E1, E2
+
+
+def _delay_bounds(tau_max: float, tau_rate: float) -> tuple[float, float]:
+    tau_max = _finite_float(tau_max, "tau_max")
+    tau_rate = _finite_float(tau_rate, "tau_rate")
+    if tau_max < 0:
+        raise ValueError(f"tau_max must be >= 0 (2); got {tau_max:g}")
+    if not 0 <= tau_rate < 1:
+        raise ValueError(f"tau_rate must satisfy 0 <= tau_rate < 1 (2); got {tau_rate:g}")
+    return tau_max, tau_rate
+
+
+def _sample_times(horizon: float = _CHECK_HORIZON) -> NDArray:
+    return np.linspace(0.0, horizon, _CHECK_POINTS)
+
+
+def _checked_delay(
+    tau: float | Callable[[float], float] | None, tau_max: float, tau_rate: float
+) -> float | Callable[[float], float]:
+    """Validate the true delay against (2) (on a sample of [0, 20] for a callable)."""
+    if tau is None:
+        return tau_max
+    if not callable(tau):
+        value = _finite_float(tau, "tau")
+        if not 0 <= value <= tau_max + _TOL:
+            raise ValueError(f"tau must lie in [0, tau_max] = [0, {tau_max:g}]; got {value:g}")
+        return value
+    times = _sample_times()
+    try:
+        values = np.array([float(tau(t)) for t in times])
+    except Exception as exc:  # a user's function: report what failed, not where
+        raise ValueError(f"tau(t) must return a number for every t >= 0; it raised {exc!r}") from exc
+    if not np.all(np.isfinite(values)):
+        raise ValueError("tau(t) must be finite on [0, 20]")
+    if values.min() < -_TOL or values.max() > tau_max + _TOL:
+        raise ValueError(
+            f"tau(t) must lie in [0, tau_max] = [0, {tau_max:g}] (2); on [0, 20] it ranges over "
+            f"[{values.min():.6g}, {values.max():.6g}]"
+        )
+    rate = np.diff(values) / np.diff(times)
+    if rate.max() > tau_rate + 1e-3 * max(1.0, tau_rate):
+        raise ValueError(
+            f"the rate of tau(t) must not exceed tau_rate = {tau_rate:g} (2); on [0, 20] it "
+            f"reaches {rate.max():.6g}"
+        )
+    return tau
+
+
+def _checked_uncertainty(
+    F: Callable[[float], ArrayLike] | None, p: int, r: int
+) -> Callable[[float], ArrayLike] | None:
+    """Validate the realisation F(t) against (4): shape (p, r), spectral norm <= 1."""
+    if F is None:
+        return None
+    if not callable(F):
+        raise ValueError(f"F must be a callable F(t) returning a ({p}, {r}) matrix; got {F!r}")
+    if p == 0:
+        raise ValueError("F needs the uncertainty structure Dunc, E1, E2 of (3)")
+    times = _sample_times()
+    try:
+        values = np.array([np.asarray(F(t), dtype=float) for t in times])
+    except Exception as exc:
+        raise ValueError(f"F(t) must return a ({p}, {r}) matrix for every t; it raised {exc!r}") from exc
+    if values.shape[1:] != (p, r):
+        raise ValueError(f"F(t) must return a ({p}, {r}) matrix; got shape {values.shape[1:]}")
+    if not np.all(np.isfinite(values)):
+        raise ValueError("F(t) must be finite")
+    norms = np.linalg.norm(values, ord=2, axis=(1, 2))
+    if norms.max() > 1 + 1e-9:
+        worst = times[np.argmax(norms)]
+        raise ValueError(
+            f"F(t) must satisfy F(t)' F(t) <= I (4), i.e. spectral norm <= 1; at t = {worst:g} "
+            f"its norm is {norms.max():.6g}"
+        )
+    return F
+
+
+def _finite_float(value: Any, name: str) -> float:
+    try:
+        result = float(value)
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"{name} must be a number; got {value!r}") from exc
+    if not np.isfinite(result):
+        raise ValueError(f"{name} must be finite; got {value!r}")
+    return result
+
+
+def _positive_int(value: Any, name: str) -> int:
+    if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < 1:
+        raise ValueError(f"{name} must be a positive integer; got {value!r}")
+    return int(value)
+
+
+def _block_diag(blocks: Sequence[NDArray]) -> NDArray:
+    from scipy.linalg import block_diag
+
+    return block_diag(*blocks)
+
+
+def _exosystem_list(exosystems: Sequence[Any]) -> list[ExosystemDisturbance]:
+    if not exosystems:
+        raise ValueError("exosystems: give at least one ExosystemDisturbance")
+    for k, exo in enumerate(exosystems):
+        if not isinstance(exo, ExosystemDisturbance):
+            raise ValueError(f"exosystems[{k}] must be an ExosystemDisturbance; got {type(exo).__name__}")
+    return list(exosystems)
+
+
+def _describe(value: Any) -> str:
+    if value is None:
+        return "0"
+    if callable(value):
+        return getattr(value, "__name__", None) or repr(value)
+    return f"{value:g}"

@@ -1,0 +1,174 @@
+"""UncertainDelaySystem and ExosystemDisturbance: validation, python-control behaviour, pickling."""
+
+import pickle
+
+import control as ct
+import numpy as np
+import pytest
+
+import dobc_control as dc
+from dobc_control.examples import fighter
+
+
+def _plant(**overrides):
+    options = dict(Ad=fighter.AD, Dunc=fighter.DUNC, E1=fighter.E1, E2=fighter.E2,
+                   tau_max=1.0, tau_rate=0.5)
+    options.update(overrides)
+    return dc.UncertainDelaySystem(fighter.A, fighter.B, **options)
+
+
+def test_plant_is_a_statespace_with_measured_states():
+    plant = fighter.plant()
+    assert isinstance(plant, ct.StateSpace)
+    np.testing.assert_array_equal(plant.C, np.eye(3))
+    np.testing.assert_array_equal(plant.D, np.zeros((3, 2)))
+    np.testing.assert_allclose(np.sort_complex(ct.poles(plant)),
+                               np.sort_complex(np.linalg.eigvals(fighter.A)))
+    assert plant.state_labels == fighter.STATE_NAMES
+    assert plant.delay(0.0) == pytest.approx(0.5)
+    assert plant.delay(np.pi / 2) == pytest.approx(1.0)
+
+
+def test_uncertainty_realisation_follows_eq3():
+    plant = fighter.plant()
+    t = 0.7
+    dA, dAd = plant.uncertainty(t)
+    F = np.diag([np.sin(t) / 2, np.cos(t) / 2, np.sin(t) / 2])
+    np.testing.assert_allclose(dA, F @ fighter.E1)
+    np.testing.assert_allclose(dAd, F @ fighter.E2)
+    # The repaired E1 (zero third row) uses only the first two columns of the printed F.
+    np.testing.assert_allclose(dA, F[:, :2] @ fighter.E1_PRINTED)
+
+
+def test_printed_e1_shape_is_refused_naming_e1_and_e2():
+    with pytest.raises(ValueError, match=r"E1 and E2 must have the same number of rows"):
+        _plant(E1=fighter.E1_PRINTED)
+
+
+@pytest.mark.parametrize(
+    ("overrides", "pattern"),
+    [
+        ({"Ad": np.eye(2)}, r"Ad must have shape \(3, 3\)"),
+        ({"Ad": [[1, 2, "x"], [0, 0, 0], [0, 0, 0]]}, r"Ad must be a numeric matrix"),
+        ({"Ad": np.full((3, 3), np.nan)}, r"Ad must have finite entries"),
+        ({"Dunc": np.eye(2)}, r"Dunc must have shape \(3, any\)"),
+        ({"E2": np.eye(3)[:, :2]}, r"E2 must have shape \(any, 3\)"),
+        ({"tau_max": -1.0}, r"tau_max must be >= 0"),
+        ({"tau_rate": 1.0}, r"tau_rate must satisfy 0 <= tau_rate < 1"),
+        ({"tau_rate": -0.1}, r"tau_rate must satisfy"),
+        ({"tau_max": "big"}, r"tau_max must be a number"),
+        ({"tau": 1.5}, r"tau must lie in \[0, tau_max\]"),
+        ({"tau": lambda t: 0.5 + 0.6 * np.sin(t)}, r"tau\(t\) must lie in \[0, tau_max\]"),
+        ({"tau": lambda t: 0.5 + 0.5 * np.sin(2 * t)}, r"rate of tau\(t\) must not exceed"),
+        ({"F": lambda t: np.eye(3)[:2]}, r"F\(t\) must return a \(3, 3\) matrix"),
+        ({"F": lambda t: 1.1 * np.eye(3)}, r"spectral norm <= 1"),
+        ({"F": np.eye(3)}, r"F must be a callable"),
+        ({"Dunc": None}, r"E1 and E2 need Dunc"),
+        ({"E1": None, "E2": None}, r"Dunc needs E1 or E2"),
+    ],
+)
+def test_plant_validation_messages(overrides, pattern):
+    with pytest.raises(ValueError, match=pattern):
+        _plant(**overrides)
+
+
+def test_plant_shape_messages_for_a_and_b():
+    with pytest.raises(ValueError, match="A must be square"):
+        dc.UncertainDelaySystem(np.ones((2, 3)), np.ones((2, 1)))
+    with pytest.raises(ValueError, match=r"B must have shape \(2, any\)"):
+        dc.UncertainDelaySystem(np.eye(2), np.ones((3, 1)))
+
+
+def test_missing_e2_is_zero_and_no_uncertainty_is_allowed():
+    plant = _plant(E2=None)
+    np.testing.assert_array_equal(plant.E2, np.zeros((3, 3)))
+    bare = dc.UncertainDelaySystem(fighter.A, fighter.B, Ad=fighter.AD, tau_max=1.0)
+    assert not bare.has_uncertainty
+    assert bare.delay(3.0) == 1.0  # default true delay: the constant tau_max
+    assert "No uncertainty" in str(bare)
+
+
+def test_plant_pickles_copies_and_prints():
+    plant = fighter.plant()
+    clone = pickle.loads(pickle.dumps(plant))
+    assert type(clone) is dc.UncertainDelaySystem
+    for key in ("A", "B", "C", "D", "Ad", "Dunc", "E1", "E2"):
+        np.testing.assert_array_equal(getattr(clone, key), getattr(plant, key))
+    assert clone.delay(1.3) == plant.delay(1.3)
+    np.testing.assert_array_equal(clone.F(0.4), plant.F(0.4))
+    assert clone.state_labels == plant.state_labels and clone.name == plant.name
+    copied = plant.copy()
+    assert type(copied) is dc.UncertainDelaySystem
+    np.testing.assert_array_equal(copied.E1, plant.E1)
+    text = str(plant)
+    assert "tau_max = 1" in text and "E1 =" in text and "0.5 + 0.5 sin(t)" in text
+    assert "tau_rate=0.5" in repr(plant)
+
+
+def test_constant_exosystem_with_one_output():
+    # A zero-input, one-output StateSpace is refused by python-control 0.10.2 itself.
+    exo = dc.ExosystemDisturbance.constant()
+    assert (exo.ninputs, exo.noutputs, exo.nstates) == (0, 1, 1)
+    assert exo.B.shape == (1, 0) and exo.D.shape == (1, 0)
+    response = ct.initial_response(exo, np.linspace(0, 1, 5), X0=[2.0])
+    np.testing.assert_allclose(response.outputs, 2.0)
+    clone = pickle.loads(pickle.dumps(exo))
+    assert type(clone) is dc.ExosystemDisturbance and clone.noutputs == 1
+    np.testing.assert_array_equal(clone.W, exo.W)
+
+
+def test_harmonic_matches_eq7_and_generates_sinusoids():
+    omega = 1.5
+    exo = dc.ExosystemDisturbance.harmonic(omega)
+    np.testing.assert_array_equal(exo.W, [[0, omega], [-omega, 0]])
+    np.testing.assert_array_equal(exo.V, [[1, 0]])
+    t = np.linspace(0, 5, 11)
+    d = exo.disturbance(t, [0.3, 0.4])
+    # xi' = W xi with xi(0) = (a, b): xi1(t) = a cos(w t) + b sin(w t).
+    np.testing.assert_allclose(d[0], 0.3 * np.cos(omega * t) + 0.4 * np.sin(omega * t),
+                               atol=1e-12)
+
+
+def test_harmonics_constant_combine_and_stack():
+    exo = dc.ExosystemDisturbance.harmonics([1.0, 3.0], outputs=2, constant=True)
+    assert exo.nstates == 2 * 5 and exo.noutputs == 2
+    freqs = np.sort(np.abs(np.linalg.eigvals(exo.W).imag))
+    np.testing.assert_allclose(np.unique(np.round(freqs, 12)), [0.0, 1.0, 3.0])
+    both = dc.ExosystemDisturbance.combine(dc.ExosystemDisturbance.constant(),
+                                           dc.ExosystemDisturbance.harmonic(2.0))
+    t = np.array([0.0, 0.5, 1.0])
+    np.testing.assert_allclose(both.disturbance(t, [1.0, 1.0, 0.0])[0], 1.0 + np.cos(2.0 * t))
+    stacked = dc.ExosystemDisturbance.stack(dc.ExosystemDisturbance.constant(),
+                                            dc.ExosystemDisturbance.harmonic(2.0))
+    assert stacked.noutputs == 2 and stacked.nstates == 3
+    with pytest.raises(ValueError, match=r"exosystems\[1\] has 2 outputs"):
+        dc.ExosystemDisturbance.combine(dc.ExosystemDisturbance.constant(),
+                                        dc.ExosystemDisturbance.constant(2))
+
+
+@pytest.mark.parametrize(
+    ("call", "pattern"),
+    [
+        (lambda: dc.ExosystemDisturbance(np.ones((2, 3)), np.ones((1, 3))), "W must be square"),
+        (lambda: dc.ExosystemDisturbance(np.eye(2), np.ones((1, 3))), r"V must have shape"),
+        (lambda: dc.ExosystemDisturbance.harmonic(-1.0), "omegas must be positive"),
+        (lambda: dc.ExosystemDisturbance.harmonics([1.0, 1.0]), "omegas must be distinct"),
+        (lambda: dc.ExosystemDisturbance.constant(0), "outputs must be a positive integer"),
+        (lambda: dc.ExosystemDisturbance.combine(), "give at least one"),
+        (lambda: dc.ExosystemDisturbance.combine(np.eye(2)), r"exosystems\[0\] must be"),
+    ],
+)
+def test_exosystem_validation_messages(call, pattern):
+    with pytest.raises(ValueError, match=pattern):
+        call()
+
+
+def test_growing_exosystem_warns():
+    with pytest.warns(dc.ExosystemWarning, match="positive real part"):
+        dc.ExosystemDisturbance([[0.1]], [[1.0]])
+
+
+def test_state_from_output_is_least_norm():
+    exo = fighter.exosystem()
+    np.testing.assert_allclose(exo.state_from_output(fighter.D0), [-0.12, -0.13, 0.0])
+    np.testing.assert_allclose(fighter.XI_HAT0, [-0.1, -0.1, 0.0])
