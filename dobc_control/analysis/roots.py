@@ -1,0 +1,886 @@
+"""Characteristic roots and delay margins of linear systems with one constant delay.
+
+The system is the linear retarded delay-differential equation
+
+.. math::
+
+    \\dot x(t) = A x(t) + A_d x(t - \\tau), \\qquad \\tau \\ge 0,
+
+whose characteristic roots are the zeros of :math:`\\det \\Delta(s)` with the
+characteristic matrix :math:`\\Delta(s) = sI - A - A_d e^{-s\\tau}`.  The system is
+exponentially stable exactly when every root has a negative real part.
+
+Two complementary tools are implemented:
+
+* :func:`rightmost_roots` and :func:`spectral_abscissa` discretise the infinitesimal
+  generator of the solution semigroup by Chebyshev collocation (Breda, Maset and
+  Vermiglio 2005) and polish the rightmost eigenvalues of the discretisation by a Newton
+  iteration on the nonlinear eigenvalue problem :math:`\\Delta(s) v = 0`.
+* :func:`delay_margin` and :func:`stable_delay_intervals` locate, for all delays at
+  once, the imaginary-axis roots :math:`s = j\\omega` through the Kronecker-sum
+  eigenvalue method (Chen, Gu and Nett 1995), give each crossing its direction by
+  implicit differentiation and count the unstable roots as the delay grows.
+
+References
+----------
+.. [BMV05] D. Breda, S. Maset and R. Vermiglio, "Pseudospectral differencing methods
+   for characteristic roots of delay differential equations", SIAM J. Sci. Comput.
+   27(2):482-495, 2005.
+.. [BMV15] D. Breda, S. Maset and R. Vermiglio, *Stability of Linear Delay Differential
+   Equations: A Numerical Approach with MATLAB*, Springer, 2015.
+.. [CGN95] J. Chen, G. Gu and C. N. Nett, "A new method for computing delay margins for
+   stability of linear delay systems", Systems & Control Letters 26(2):107-117, 1995.
+.. [Ruhe73] A. Ruhe, "Algorithms for the nonlinear eigenvalue problem", SIAM J. Numer.
+   Anal. 10(4):674-689, 1973.
+.. [CvdD86] K. L. Cooke and P. van den Driessche, "On zeroes of some transcendental
+   equations", Funkcialaj Ekvacioj 29:77-90, 1986.
+.. [Tis00] F. Tisseur, "Backward error and condition of polynomial eigenvalue
+   problems", Linear Algebra Appl. 309:339-361, 2000.
+"""
+
+from __future__ import annotations
+
+import cmath
+import itertools
+import math
+import numbers
+import warnings
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.linalg as sla
+from numpy.typing import ArrayLike, NDArray
+
+__all__ = [
+    "delay_margin",
+    "rightmost_roots",
+    "spectral_abscissa",
+    "stable_delay_intervals",
+]
+
+# A polished root is accepted when its normwise backward error [Tis00] is below this.
+_BACKWARD_TOL = 1e-10
+# Chebyshev intervals added to the resolution estimate of _n_cheb_needed.
+_CHEB_PAD = 10
+# Size limits of the discretisation: beyond them the dense eigenvalue problem is slow.
+_MAX_CHEB = 400
+_MAX_DISCRETE_SIZE = 2500
+
+
+# ----------------------------------------------------------------------------------------
+# Validation
+# ----------------------------------------------------------------------------------------
+
+
+def _as_matrix(M: ArrayLike, name: str) -> NDArray[np.float64]:
+    try:
+        arr = np.asarray(M)
+    except Exception as exc:  # ragged lists and the like
+        raise ValueError(f"{name} must be a real square matrix; got {M!r}") from exc
+    if arr.dtype == object or arr.dtype.kind not in "biuf":
+        if arr.dtype.kind == "c":
+            raise ValueError(f"{name} must be a real matrix; got a complex array")
+        raise ValueError(f"{name} must be a real numeric square matrix; got dtype {arr.dtype}")
+    if arr.ndim == 0:
+        # A scalar is the 1x1 matrix of a scalar equation.
+        arr = arr.reshape(1, 1)
+    if arr.ndim != 2 or arr.shape[0] != arr.shape[1] or arr.shape[0] == 0:
+        raise ValueError(f"{name} must be a non-empty square matrix; got shape {arr.shape}")
+    arr = arr.astype(float)
+    if not np.all(np.isfinite(arr)):
+        raise ValueError(f"{name} must have finite entries (no nan or inf)")
+    return arr
+
+
+def _as_system(A: ArrayLike, Ad: ArrayLike) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    A = _as_matrix(A, "A")
+    Ad = _as_matrix(Ad, "Ad")
+    if A.shape != Ad.shape:
+        raise ValueError(f"A and Ad must have the same shape; got {A.shape} and {Ad.shape}")
+    return A, Ad
+
+
+def _as_delay(value: object, name: str, *, positive: bool = False) -> float:
+    if isinstance(value, bool) or not isinstance(value, numbers.Real):
+        if not (isinstance(value, np.ndarray) and value.ndim == 0 and value.dtype.kind in "iuf"):
+            raise ValueError(f"{name} must be a real number; got {value!r}")
+    val = float(value)  # type: ignore[arg-type]
+    if not math.isfinite(val):
+        raise ValueError(f"{name} must be finite; got {val}")
+    if positive and val <= 0.0:
+        raise ValueError(f"{name} must be positive; got {val}")
+    if val < 0.0:
+        raise ValueError(f"{name} must be non-negative; got {val}")
+    return val
+
+
+def _as_count(value: object, name: str, minimum: int) -> int:
+    if isinstance(value, bool) or not isinstance(value, numbers.Integral):
+        raise ValueError(f"{name} must be an integer >= {minimum}; got {value!r}")
+    if int(value) < minimum:
+        raise ValueError(f"{name} must be an integer >= {minimum}; got {value}")
+    return int(value)
+
+
+# ----------------------------------------------------------------------------------------
+# Characteristic matrix and Newton polishing
+# ----------------------------------------------------------------------------------------
+
+
+def _char_matrix(A: NDArray, Ad: NDArray, tau: float, s: complex) -> NDArray[np.complex128]:
+    """Delta(s) = s I - A - Ad exp(-s tau)."""
+    n = A.shape[0]
+    return s * np.eye(n) - A - cmath.exp(-s * tau) * Ad
+
+
+def _backward_error(A: NDArray, Ad: NDArray, tau: float, s: complex) -> float:
+    """Normwise backward error of s as a root [Tis00].
+
+    sigma_min(Delta(s)) / (|s| + ||A|| + |e^{-s tau}| ||Ad||): the smallest relative
+    perturbation of the coefficients (I, A, Ad) that makes s an exact root.
+    """
+    e = abs(cmath.exp(-s * tau))
+    scale = abs(s) + np.linalg.norm(A, 2) + e * np.linalg.norm(Ad, 2)
+    smin = np.linalg.svd(_char_matrix(A, Ad, tau, s), compute_uv=False)[-1]
+    return float(smin / scale) if scale > 0 else float(smin)
+
+
+def _polish_root(
+    A: NDArray, Ad: NDArray, tau: float, s0: complex, maxit: int = 40
+) -> tuple[complex, bool]:
+    """Newton's method for det Delta(s) = 0 by successive linear problems [Ruhe73].
+
+    Each step solves the generalised eigenproblem Delta(s) v = mu Delta'(s) v and moves to
+    s - mu for the mu of least modulus.  For n = 1 this is Newton's method on the
+    characteristic function; in general it is Newton's method on the eigenvalue of
+    Delta(s) closest to zero, hence quadratically convergent for simple and semisimple
+    roots, where Newton on det Delta (the trace formula d/ds log det Delta =
+    tr(Delta^{-1} Delta')) would slow down to linear convergence for semisimple ones.
+    """
+    n = A.shape[0]
+    eye = np.eye(n)
+    s = complex(s0)
+    best_s, best_step = s, math.inf
+    for _ in range(maxit):
+        if -s.real * tau > 700.0:  # exp(-s tau) would overflow
+            return s, False
+        e = cmath.exp(-s * tau)
+        D = s * eye - A - e * Ad
+        Dp = eye + (tau * e) * Ad
+        with np.errstate(all="ignore"):
+            mu = sla.eigvals(D, Dp)
+        mu = mu[np.isfinite(mu)]
+        if mu.size == 0:
+            return s, False
+        step = complex(mu[np.argmin(np.abs(mu))])
+        if abs(step) < best_step:
+            best_s, best_step = s - step, abs(step)
+        s = s - step
+        if abs(step) <= 4.0 * np.finfo(float).eps * (1.0 + abs(s)):
+            break
+    s = best_s
+    return s, _backward_error(A, Ad, tau, s) < _BACKWARD_TOL
+
+
+# ----------------------------------------------------------------------------------------
+# Pseudospectral discretisation of the infinitesimal generator [BMV05]
+# ----------------------------------------------------------------------------------------
+
+
+def _cheb(N: int) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Chebyshev extremal nodes cos(j pi / N) and their differentiation matrix.
+
+    The classical construction of Trefethen, *Spectral Methods in MATLAB* (2000), with the
+    diagonal computed by the negative-sum trick for accuracy.
+    """
+    j = np.arange(N + 1)
+    x = np.cos(np.pi * j / N)
+    c = np.ones(N + 1)
+    c[0] = c[-1] = 2.0
+    c *= (-1.0) ** j
+    dx = x[:, None] - x[None, :]
+    D = np.outer(c, 1.0 / c) / (dx + np.eye(N + 1))
+    D -= np.diag(D.sum(axis=1))
+    return x, D
+
+
+def _generator_matrix(A: NDArray, Ad: NDArray, tau: float, N: int) -> NDArray[np.float64]:
+    """Collocation matrix of the infinitesimal generator on [-tau, 0], size n (N + 1).
+
+    A state of the DDE is a function phi on [-tau, 0], represented by its values at the
+    nodes theta_j = tau (x_j - 1) / 2 (theta_0 = 0, theta_N = -tau).  The generator acts
+    as phi -> phi' with the domain condition phi'(0) = A phi(0) + Ad phi(-tau): the first
+    block row enforces that condition, the others differentiate the interpolant.
+    """
+    n = A.shape[0]
+    _, D = _cheb(N)
+    M = np.kron(D * (2.0 / tau), np.eye(n))
+    M[:n, :] = 0.0
+    M[:n, :n] = A
+    M[:n, -n:] += Ad
+    return M
+
+
+def _root_region_radius(A: NDArray, Ad: NDArray, tau: float, c: float, alpha: float) -> float:
+    """Radius of a disc containing every root with real part >= c.
+
+    For such a root s = v^H (A + z Ad) v with |z| = |e^{-s tau}| <= e^{-c tau} and
+    |v| = 1, so |Im s| <= ||(A - A^T)/2|| + e^{-c tau} ||Ad|| (numerical range), while
+    c <= Re s <= alpha.  The disc bounds how fast e^{s theta} may vary on [-tau, 0], which
+    is what the collocation has to resolve.
+    """
+    skew = np.linalg.norm(0.5 * (A - A.T), 2)
+    imag_bound = skew + math.exp(min(-c * tau, 700.0)) * np.linalg.norm(Ad, 2)
+    real_bound = max(abs(c), abs(alpha))
+    return math.hypot(real_bound, imag_bound)
+
+
+def _n_cheb_needed(radius: float, tau: float) -> int:
+    """Chebyshev intervals that resolve e^{s theta} on [-tau, 0] for all |s| <= radius.
+
+    Polynomial interpolation of e^{z x} on [-1, 1] (here z = s tau / 2) converges once the
+    degree exceeds |z| plus an O(|z|^(1/3)) transition; the constants were fitted so that
+    the discretisation reproduces the Lambert W roots of x' = b x(t - tau) with
+    |s| tau <= radius tau to a relative accuracy of 1e-9 or better, which Newton's method
+    then polishes to machine precision.
+    """
+    x = radius * tau
+    return math.ceil(0.6 * x + 2.0 * x ** (1.0 / 3.0)) + _CHEB_PAD
+
+
+def _sort_roots(roots: NDArray[np.complex128]) -> NDArray[np.complex128]:
+    """Real part descending, then imaginary part descending (upper root of a pair first)."""
+    order = np.lexsort((-roots.imag, -roots.real))
+    return roots[order]
+
+
+def _roots_at_resolution(
+    A: NDArray, Ad: NDArray, tau: float, N: int, m: int
+) -> tuple[NDArray[np.complex128], NDArray[np.intp], NDArray[np.complex128]]:
+    """Polished distinct roots, their multiplicities and the raw spectrum at resolution N.
+
+    The m rightmost eigenvalues of the discretisation (upper half-plane only; the roots of
+    a real system come in conjugate pairs) are polished by Newton's method.  Polished roots
+    that are not tiny backward-error roots, or that lie beyond what N resolves, are
+    dropped.  A multiplicity is the number of discretisation eigenvalues clustering at the
+    polished root, which covers both semisimple and defective multiple roots.
+    """
+    raw = sla.eigvals(_generator_matrix(A, Ad, tau, N), overwrite_a=True, check_finite=False)
+    raw = raw[np.isfinite(raw)]
+    upper = raw[raw.imag >= 0.0]
+    upper = upper[np.argsort(-upper.real, kind="stable")][:m]
+    # Far beyond |s| tau = N nothing is resolved: a Newton iterate that ends up there came
+    # from a spurious eigenvalue of the discretisation (these have |s| ~ N^2 / tau).
+    resolved_radius = 2.0 * N / tau
+    found: list[complex] = []
+    for lam in upper:
+        s, ok = _polish_root(A, Ad, tau, complex(lam))
+        if not ok or abs(s) > resolved_radius or s.imag < -1e-8 * (1.0 + abs(s)):
+            continue
+        if abs(s.imag) <= 1e-9 * (1.0 + abs(s)):
+            s = complex(s.real, 0.0)
+        if any(abs(s - f) <= 1e-7 * (1.0 + abs(f)) for f in found):
+            continue
+        found.append(s)
+    if not found:
+        return np.empty(0, complex), np.empty(0, np.intp), raw
+    ups = np.array(found, dtype=complex)
+    full = np.concatenate([ups, np.conj(ups[ups.imag > 0.0])])
+    # Assign every raw eigenvalue to its nearest polished root if it is close: the cluster
+    # of a defective m-fold root has radius ~ eps^(1/m), hence the loose radius.
+    dist = np.abs(raw[:, None] - full[None, :])
+    nearest = np.argmin(dist, axis=1)
+    close = dist[np.arange(raw.size), nearest] <= 1e-4 * (1.0 + np.abs(full[nearest]))
+    counts = np.bincount(nearest[close], minlength=full.size)
+    mult = np.maximum(counts, 1)
+    return full, mult.astype(np.intp), raw
+
+
+def _expand(roots: NDArray[np.complex128], mult: NDArray[np.intp]) -> NDArray[np.complex128]:
+    return _sort_roots(np.repeat(roots, mult))
+
+
+def rightmost_roots(
+    A: ArrayLike,
+    Ad: ArrayLike,
+    tau: float,
+    k: int = 6,
+    *,
+    n_cheb: int | None = None,
+) -> NDArray[np.complex128]:
+    """Rightmost characteristic roots of ``x'(t) = A x(t) + Ad x(t - tau)``.
+
+    The roots are the zeros of ``det(s I - A - Ad exp(-s tau))``.  They are computed as
+    eigenvalues of a Chebyshev collocation (pseudospectral) discretisation of the
+    infinitesimal generator of the DDE on ``[-tau, 0]`` [BMV05]_, a matrix of size
+    ``n (N + 1)``, and each of the rightmost eigenvalues is then polished by Newton's
+    method on the characteristic equation (successive linear problems [Ruhe73]_).  Only
+    polished roots with normwise backward error below 1e-10 [Tis00]_ are kept.
+
+    Parameters
+    ----------
+    A, Ad : array_like, shape (n, n)
+        Real system matrices of the undelayed and delayed terms.  A scalar is taken as a
+        1x1 matrix.
+    tau : float
+        Constant delay, ``tau >= 0``.  For ``tau = 0`` the roots are the eigenvalues of
+        ``A + Ad``.
+    k : int, optional
+        Number of roots to return (default 6), counted with multiplicity.
+    n_cheb : int, optional
+        Number ``N`` of Chebyshev intervals on ``[-tau, 0]``.  By default ``N`` is chosen
+        adaptively: every root with real part at least that of the k-th returned root lies
+        in a disc of computable radius ``R`` (see Notes), and ``N`` is increased until
+        ``N >= R tau + 10``, which resolves all those roots to near machine precision, and
+        the k-th returned root is resolved.  Giving ``n_cheb`` fixes ``N``.
+
+    Returns
+    -------
+    roots : ndarray of complex, shape (k,) or shorter
+        The ``k`` rightmost roots, sorted by decreasing real part and, for equal real
+        parts, decreasing imaginary part (so ``a + bj`` precedes ``a - bj``).  Multiple
+        roots are repeated according to their multiplicity.  The array is shorter than
+        ``k`` only when the system has fewer roots (``tau = 0``, or ``det`` of the
+        characteristic matrix a polynomial, e.g. ``Ad = 0``).
+
+    Raises
+    ------
+    ValueError
+        If ``A`` or ``Ad`` is not a finite real square matrix, their shapes differ,
+        ``tau`` is negative or not finite, or ``k`` or ``n_cheb`` is not a positive
+        integer (``n_cheb >= 2``).
+
+    Warns
+    -----
+    RuntimeWarning
+        If the discretisation needed to resolve the roots would exceed the size limit
+        (``N`` of 400 or ``n (N + 1)`` of 2500); the returned roots are then genuine roots
+        (they pass the backward-error test) but some root further right might be missing.
+
+    See Also
+    --------
+    spectral_abscissa, stable_delay_intervals
+
+    Notes
+    -----
+    A root with ``Re s >= c`` satisfies ``s = v^H (A + z Ad) v`` for a unit vector ``v``
+    and ``|z| = |exp(-s tau)| <= exp(-c tau)``, so ``|Im s| <= ||(A - A^T)/2|| +
+    exp(-c tau) ||Ad||``; the adaptive choice of ``N`` rests on this bound.  The cost is
+    a dense eigenvalue problem of size ``n (N + 1)``; a 9-state system with ``tau`` of a
+    few time constants takes a few tens of milliseconds.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from dobc_control.analysis import rightmost_roots
+    >>> A = np.array([[-2.0, 0.0], [0.0, -0.9]])
+    >>> Ad = np.array([[-1.0, 0.0], [-1.0, -1.0]])
+    >>> np.round(rightmost_roots(A, Ad, 1.0, k=2), 6)
+    array([-0.577745+1.752634j, -0.577745-1.752634j])
+    """
+    A, Ad = _as_system(A, Ad)
+    tau = _as_delay(tau, "tau")
+    k = _as_count(k, "k", 1)
+    if n_cheb is not None:
+        n_cheb = _as_count(n_cheb, "n_cheb", 2)
+    n = A.shape[0]
+
+    if tau == 0.0:
+        return _sort_roots(_conjugate_clean(sla.eigvals(A + Ad)))[:k]
+    if _delay_free(A, Ad):
+        # det Delta(s) = det(s I - A): the delayed term never matters (e.g. Ad = 0).
+        return _sort_roots(_conjugate_clean(sla.eigvals(A)))[:k]
+
+    # Start from the resolution that the region of roots with Re s >= 0 needs.
+    alpha0 = float(np.max(sla.eigvals(A + Ad).real))
+    N = n_cheb or max(12, _n_cheb_needed(_root_region_radius(A, Ad, tau, 0.0, alpha0), tau))
+    n_limit = min(_MAX_CHEB, max(2, _MAX_DISCRETE_SIZE // n - 1))
+    m = k + n + 4  # candidates in the closed upper half-plane
+    while True:
+        N_used = N if n_cheb is not None else min(N, n_limit)
+        roots, mult, raw = _roots_at_resolution(A, Ad, tau, N_used, m)
+        expanded = _expand(roots, mult)
+        if n_cheb is not None:
+            return expanded[:k]
+        if expanded.size >= k:
+            # Every root right of the k-th one lies in a disc that N has to resolve.
+            c = float(expanded[k - 1].real)
+            alpha = float(expanded[0].real)
+            need = _n_cheb_needed(_root_region_radius(A, Ad, tau, c, alpha), tau)
+        else:
+            # Too few roots resolved yet: they are further out than N resolves.
+            need = math.ceil(1.5 * N_used)
+        upper = raw[raw.imag >= 0.0]
+        if expanded.size >= k and m < upper.size:
+            # Discretisation eigenvalues right of the k-th root that were not polished mean
+            # that the candidate list was too short.
+            if np.count_nonzero(upper.real >= c - 1e-8 * (1.0 + abs(c))) > m:
+                m = 2 * m
+                continue
+        if N_used >= need:
+            return expanded[:k]
+        if N_used >= n_limit:
+            warnings.warn(
+                f"rightmost_roots: resolving the {k} rightmost roots needs about {need} "
+                f"Chebyshev intervals, more than the limit {n_limit}; roots further right "
+                "than those returned may be missing",
+                RuntimeWarning,
+                stacklevel=2,
+            )
+            return expanded[:k]
+        N = max(need, math.ceil(1.5 * N_used))
+
+
+def _delay_free(A: NDArray, Ad: NDArray) -> bool:
+    """Whether det(s I - A - z Ad) does not depend on z, so the roots are those of A.
+
+    Exact for Ad = 0; otherwise tested at a few fixed sample points against the Hadamard
+    bound of the determinants (nilpotent couplings such as a delayed term feeding only a
+    strictly triangular part have this property).
+    """
+    if not np.any(Ad):
+        return True
+    n = A.shape[0]
+    scale = 1.0 + np.linalg.norm(A, 2) + np.linalg.norm(Ad, 2)
+    eye = np.eye(n)
+    for s, z in ((0.37 + 0.91j, 0.6 - 0.8j), (-0.73 + 0.29j, -0.28 + 0.96j), (1.1j, -1.0)):
+        M0 = s * scale * eye - A
+        Mz = M0 - z * Ad
+        bound = np.prod(np.linalg.norm(M0, axis=0) + np.linalg.norm(Ad, axis=0))
+        if abs(np.linalg.det(Mz) - np.linalg.det(M0)) > 1e-12 * bound:
+            return False
+    return True
+
+
+def _conjugate_clean(ev: NDArray[np.complex128]) -> NDArray[np.complex128]:
+    ev = np.asarray(ev, dtype=complex)
+    small = np.abs(ev.imag) <= 1e-14 * (1.0 + np.abs(ev))
+    ev[small] = ev[small].real
+    return ev
+
+
+def spectral_abscissa(A: ArrayLike, Ad: ArrayLike, tau: float) -> float:
+    """Spectral abscissa: the largest real part of the characteristic roots.
+
+    The system ``x'(t) = A x(t) + Ad x(t - tau)`` is exponentially stable exactly when the
+    spectral abscissa is negative, and then every solution decays like ``exp(a t)`` for
+    every ``a`` above it.
+
+    Parameters
+    ----------
+    A, Ad : array_like, shape (n, n)
+        Real system matrices.
+    tau : float
+        Constant delay, ``tau >= 0``.
+
+    Returns
+    -------
+    float
+        ``max Re s`` over the roots of ``det(s I - A - Ad exp(-s tau)) = 0``, computed by
+        :func:`rightmost_roots` with ``k = 1``.
+
+    Raises
+    ------
+    ValueError
+        On invalid inputs, as :func:`rightmost_roots`.
+    """
+    return float(rightmost_roots(A, Ad, tau, k=1)[0].real)
+
+
+# ----------------------------------------------------------------------------------------
+# Imaginary-axis crossings for all delays [CGN95]
+# ----------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class _Crossing:
+    """A root j omega (omega > 0) that occurs at the delays (theta + 2 pi m) / omega.
+
+    theta in [0, 2 pi) is defined by e^{-j theta} = z, where j omega is an eigenvalue of
+    A + z Ad and |z| = 1.
+    """
+
+    omega: float
+    theta: float
+
+    def delays(self, tau_max: float) -> NDArray[np.float64]:
+        m_max = math.floor((tau_max * self.omega - self.theta) / (2.0 * math.pi) + 1e-12)
+        if m_max < 0:
+            return np.empty(0)
+        return (self.theta + 2.0 * math.pi * np.arange(m_max + 1)) / self.omega
+
+
+def _kronecker_pencil(A: NDArray, Ad: NDArray) -> tuple[NDArray, NDArray, tuple[NDArray, ...]]:
+    """Companion linearisation of P(z) = z^2 (I (x) Ad) + z (A (+) A) + (Ad (x) I).
+
+    det P(z) = 0 exactly when A + z Ad and A + z^{-1} Ad have eigenvalues of opposite
+    sign.  On |z| = 1 the second matrix is the conjugate of the first, so each
+    imaginary-axis eigenvalue j omega of A + z Ad makes z a unit-modulus root of P [CGN95].
+    """
+    n = A.shape[0]
+    eye = np.eye(n)
+    C2 = np.kron(eye, Ad)
+    C1 = np.kron(eye, A) + np.kron(A, eye)
+    C0 = np.kron(Ad, eye)
+    q = n * n
+    L = np.zeros((2 * q, 2 * q))
+    L[:q, q:] = np.eye(q)
+    L[q:, :q] = -C0
+    L[q:, q:] = -C1
+    M = np.eye(2 * q)
+    M[q:, q:] = C2
+    return L, M, (C0, C1, C2)
+
+
+def _pencil_is_singular(coeffs: tuple[NDArray, ...]) -> bool:
+    """det P(z) vanishing at two unrelated points of the unit circle means det P == 0."""
+    C0, C1, C2 = coeffs
+    for angle in (1.2345, 4.0321):
+        z = cmath.exp(1j * angle)
+        sv = np.linalg.svd(C0 + z * C1 + z * z * C2, compute_uv=False)
+        if sv[-1] > 1e-12 * max(sv[0], 1e-300):
+            return False
+    return True
+
+
+def _refine_crossing(A: NDArray, Ad: NDArray, omega: float, theta: float) -> _Crossing | None:
+    """Polish (omega, theta) so that j omega is an eigenvalue of A + Ad e^{-j theta}.
+
+    The secant method on theta -> Re lambda(theta), lambda the eigenvalue of
+    A + Ad e^{-j theta} tracked from j omega; it needs no eigenvectors and so also works
+    where two identical subsystems make the eigenvalue double.
+    """
+    scale = 1.0 + np.linalg.norm(A, 2) + np.linalg.norm(Ad, 2)
+
+    def eig_near(th: float, target: complex) -> complex:
+        ev = np.linalg.eigvals(A + Ad * cmath.exp(-1j * th))
+        return complex(ev[np.argmin(np.abs(ev - target))])
+
+    lam0 = eig_near(theta, 1j * omega)
+    th0, f0 = theta, lam0.real
+    th1 = theta + 1e-7
+    lam1 = eig_near(th1, lam0)
+    f1 = lam1.real
+    lam = lam0 if abs(f0) <= abs(f1) else lam1
+    th_best = th0 if abs(f0) <= abs(f1) else th1
+    for _ in range(30):
+        if f1 == f0:
+            break
+        th2 = th1 - f1 * (th1 - th0) / (f1 - f0)
+        if not math.isfinite(th2) or abs(th2 - theta) > 0.1:
+            break
+        lam2 = eig_near(th2, lam1)
+        th0, f0, th1, f1, lam1 = th1, f1, th2, lam2.real, lam2
+        if abs(f1) <= abs(lam.real):
+            lam, th_best = lam2, th2
+        if abs(th1 - th0) <= 1e-15 * (1.0 + abs(th1)) or abs(f1) <= 1e-16 * scale:
+            break
+    omega_r = lam.imag
+    if omega_r <= 1e-9 * scale:
+        return None
+    z = cmath.exp(-1j * th_best)
+    sv = np.linalg.svd(1j * omega_r * np.eye(A.shape[0]) - A - z * Ad, compute_uv=False)
+    if sv[-1] > 1e-10 * (omega_r + scale):
+        return None
+    return _Crossing(omega=float(omega_r), theta=float(th_best % (2.0 * math.pi)))
+
+
+def _crossing_candidates_kronecker(A: NDArray, Ad: NDArray) -> list[tuple[float, float]] | None:
+    L, M, coeffs = _kronecker_pencil(A, Ad)
+    if _pencil_is_singular(coeffs):
+        return None
+    with np.errstate(all="ignore"):
+        zs = sla.eigvals(L, M, overwrite_a=True, check_finite=False)
+    zs = zs[np.isfinite(zs)]
+    # Unit-modulus roots of P are double (z and 1 / conj(z) coincide), so they are only
+    # accurate to about sqrt(eps); the refinement below restores full accuracy.
+    zs = zs[np.abs(np.abs(zs) - 1.0) <= 1e-5]
+    scale = 1.0 + np.linalg.norm(A, 2) + np.linalg.norm(Ad, 2)
+    out = []
+    for z in zs:
+        z = z / abs(z)
+        for lam in np.linalg.eigvals(A + z * Ad):
+            if abs(lam.real) <= 1e-5 * scale and lam.imag > 0.0:
+                out.append((float(lam.imag), float((-cmath.phase(z)) % (2.0 * math.pi))))
+    return out
+
+
+def _crossing_candidates_sweep(
+    A: NDArray, Ad: NDArray, n_grid: int = 4096
+) -> list[tuple[float, float]]:
+    """Fallback for a singular Kronecker pencil: sweep theta and watch Re lambda change sign."""
+    scale = 1.0 + np.linalg.norm(A, 2) + np.linalg.norm(Ad, 2)
+    thetas = np.linspace(0.0, 2.0 * math.pi, n_grid + 1)
+    evs = [np.linalg.eigvals(A + Ad * cmath.exp(-1j * th)) for th in thetas]
+    tol = 1e-9 * scale
+    out = []
+    for i in range(n_grid):
+        a, b = evs[i], evs[i + 1]
+        if np.count_nonzero(a.real > tol) != np.count_nonzero(b.real > tol):
+            cand = a[np.argmin(np.abs(a.real))]
+            if cand.imag > 0.0:
+                out.append((float(cand.imag), float(thetas[i])))
+            # The conjugate branch (eigenvalue -j omega) belongs to -theta; the positive
+            # frequency it represents is found at theta' = 2 pi - theta.
+    return out
+
+
+def _imaginary_axis_crossings(A: NDArray, Ad: NDArray) -> list[_Crossing]:
+    """All (omega > 0, theta) with det(j omega I - A - Ad e^{-j theta}) = 0."""
+    if _delay_free(A, Ad):
+        return []
+    cands = _crossing_candidates_kronecker(A, Ad)
+    if cands is None:
+        cands = _crossing_candidates_sweep(A, Ad)
+    found: list[_Crossing] = []
+    for omega, theta in cands:
+        cr = _refine_crossing(A, Ad, omega, theta)
+        if cr is None:
+            continue
+        dup = False
+        for f in found:
+            dth = abs((cr.theta - f.theta + math.pi) % (2.0 * math.pi) - math.pi)
+            if abs(cr.omega - f.omega) <= 1e-8 * (1.0 + f.omega) and dth <= 1e-8:
+                dup = True
+                break
+        if not dup:
+            found.append(cr)
+    found.sort(key=lambda c: (c.omega, c.theta))
+    return found
+
+
+def _root_velocities(A: NDArray, Ad: NDArray, omega: float, tau: float) -> NDArray:
+    """ds/dtau of the roots sitting at s = j omega for the delay tau.
+
+    Implicit differentiation of Delta(s, tau) v = 0: with the null vectors V (right) and W
+    (left) of Delta(j omega, tau), the velocities are the eigenvalues of
+    -(W^H Delta_s V)^{-1} (W^H Delta_tau V), Delta_s = I + tau Ad e^{-s tau} and
+    Delta_tau = s Ad e^{-s tau}.  For a simple root this is the familiar
+    -(w^H Delta_tau v) / (w^H Delta_s v); the block form also covers semisimple roots.
+    """
+    n = A.shape[0]
+    s = 1j * omega
+    e = cmath.exp(-s * tau)
+    D = s * np.eye(n) - A - e * Ad
+    U, sv, Vh = np.linalg.svd(D)
+    tol = 1e-8 * max(sv[0], 1e-300)
+    r = max(1, int(np.count_nonzero(sv <= tol)))
+    V = Vh[-r:].conj().T
+    W = U[:, -r:]
+    Ms = W.conj().T @ (np.eye(n) + tau * e * Ad) @ V
+    Mt = W.conj().T @ (s * e * Ad) @ V
+    with np.errstate(all="ignore"):
+        return sla.eigvals(-Mt, Ms)
+
+
+@dataclass(frozen=True)
+class _Event:
+    tau: float
+    change: int  # change of the number of roots in Re s > 0 as tau passes this value
+
+
+def _crossing_events(A: NDArray, Ad: NDArray, tau_max: float) -> list[_Event]:
+    """Delays in [0, tau_max] with roots on the imaginary axis, in increasing order."""
+    events: list[tuple[float, int]] = []
+    for cr in _imaginary_axis_crossings(A, Ad):
+        for tau_c in cr.delays(tau_max):
+            vel = _root_velocities(A, Ad, cr.omega, float(tau_c))
+            change = 0
+            for v in vel:
+                if not np.isfinite(v):
+                    continue
+                if v.real > 1e-9 * abs(v):
+                    change += 1
+                elif v.real < -1e-9 * abs(v) and tau_c > 0.0:
+                    # At tau = 0 a root moving left was on the axis, not in Re s > 0.
+                    change -= 1
+            # The conjugate root -j omega moves symmetrically.
+            events.append((float(tau_c), 2 * change))
+    events.sort()
+    merged: list[_Event] = []
+    for tau_c, change in events:
+        if merged and abs(tau_c - merged[-1].tau) <= 1e-10 * (1.0 + tau_c):
+            merged[-1] = _Event(merged[-1].tau, merged[-1].change + change)
+        else:
+            merged.append(_Event(tau_c, change))
+    return merged
+
+
+def _abscissa_at_zero(A: NDArray, Ad: NDArray) -> tuple[float, int]:
+    """Spectral abscissa of A + Ad and its number of eigenvalues in Re s > 0."""
+    ev = sla.eigvals(A + Ad)
+    scale = 1.0 + np.linalg.norm(A, 2) + np.linalg.norm(Ad, 2)
+    n_unstable = int(np.count_nonzero(ev.real > 1e-12 * scale))
+    return float(np.max(ev.real)), n_unstable
+
+
+def _has_zero_root(A: NDArray, Ad: NDArray) -> bool:
+    """s = 0 is a root for every delay when A + Ad is singular."""
+    sv = np.linalg.svd(A + Ad, compute_uv=False)
+    scale = np.linalg.norm(A, 2) + np.linalg.norm(Ad, 2)
+    return bool(sv[-1] <= 1e-12 * max(scale, 1e-300))
+
+
+def delay_margin(A: ArrayLike, Ad: ArrayLike, *, tau_max: float | None = None) -> float:
+    """Delay margin of ``x'(t) = A x(t) + Ad x(t - tau)``.
+
+    The smallest constant delay ``tau > 0`` at which a system that is exponentially stable
+    at ``tau = 0`` acquires a characteristic root on the imaginary axis, and so stops
+    being exponentially stable.  The system is stable for every ``0 <= tau <`` margin.
+
+    The imaginary-axis roots ``s = j omega`` for all delays at once are the solutions of
+    ``det(j omega I - A - Ad z) = 0`` with ``|z| = 1``.  They are found from the
+    unit-modulus eigenvalues ``z`` of a quadratic eigenvalue problem of size ``n^2``
+    built from Kronecker sums (Chen, Gu and Nett [CGN95]_), polished to full accuracy,
+    and each gives the delays ``tau = (theta + 2 pi m) / omega`` with ``z = e^{-j theta}``.
+
+    Parameters
+    ----------
+    A, Ad : array_like, shape (n, n)
+        Real system matrices.
+    tau_max : float, optional
+        Only delays up to ``tau_max`` are of interest: if the stability is not lost on
+        ``[0, tau_max]`` the result is ``np.inf``.
+
+    Returns
+    -------
+    float
+        The delay margin; ``np.inf`` if the system is stable for every constant delay
+        (delay-independent stability) or, with ``tau_max``, for every delay up to it.
+
+    Raises
+    ------
+    ValueError
+        If the matrices are invalid, ``tau_max`` is not positive, or the system is not
+        exponentially stable at ``tau = 0`` (some eigenvalue of ``A + Ad`` has a
+        non-negative real part); use :func:`stable_delay_intervals` for such systems,
+        which may become stable for larger delays.
+
+    See Also
+    --------
+    stable_delay_intervals, spectral_abscissa
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from dobc_control.analysis import delay_margin
+    >>> A = np.array([[-2.0, 0.0], [0.0, -0.9]])
+    >>> Ad = np.array([[-1.0, 0.0], [-1.0, -1.0]])
+    >>> round(delay_margin(A, Ad), 6)
+    6.172581
+    """
+    A, Ad = _as_system(A, Ad)
+    limit = math.inf if tau_max is None else _as_delay(tau_max, "tau_max", positive=True)
+    alpha0, _ = _abscissa_at_zero(A, Ad)
+    scale = np.linalg.norm(A, 2) + np.linalg.norm(Ad, 2)
+    if alpha0 >= -1e-12 * scale or _has_zero_root(A, Ad):
+        raise ValueError(
+            "the system is not exponentially stable at tau = 0 (the spectral abscissa of "
+            f"A + Ad is {alpha0:.6g}), so it has no delay margin; use "
+            "stable_delay_intervals(A, Ad, tau_max) to find the delays for which it is stable"
+        )
+    first = math.inf
+    for cr in _imaginary_axis_crossings(A, Ad):
+        # theta = 0 would be a root j omega at tau = 0, excluded by the stability check.
+        tau_c = (cr.theta if cr.theta > 0.0 else 2.0 * math.pi) / cr.omega
+        first = min(first, tau_c)
+    return first if first <= limit else math.inf
+
+
+def stable_delay_intervals(
+    A: ArrayLike, Ad: ArrayLike, tau_max: float
+) -> list[tuple[float, float]]:
+    """Constant delays in ``[0, tau_max]`` for which the system is exponentially stable.
+
+    As the delay grows, the number of characteristic roots of
+    ``x'(t) = A x(t) + Ad x(t - tau)`` in the open right half-plane changes only when a
+    root crosses the imaginary axis.  The crossings are found exactly for all delays at
+    once as in :func:`delay_margin`; each is given its direction, the sign of
+    ``Re ds/dtau`` from implicit differentiation of the characteristic equation (for a
+    given frequency it is the same at every crossing delay, Cooke and van den Driessche
+    [CvdD86]_), and the unstable roots are counted from those of ``A + Ad`` at
+    ``tau = 0``.  Stability may switch several times, and a system unstable at ``tau = 0``
+    may become stable for larger delays.  Every sub-interval is cross-checked at its
+    mid-point with :func:`spectral_abscissa`.
+
+    Parameters
+    ----------
+    A, Ad : array_like, shape (n, n)
+        Real system matrices.
+    tau_max : float
+        Upper end of the delay range, positive and finite.
+
+    Returns
+    -------
+    list of (float, float)
+        Disjoint intervals ``(lo, hi)`` in increasing order, with ``0 <= lo < hi <=
+        tau_max``, such that the system is exponentially stable for ``lo < tau < hi``,
+        and also at ``tau = 0`` when ``lo = 0`` and the system is stable there.  The end
+        points other than 0 and ``tau_max`` are delays with a root on the imaginary axis.
+        Empty if the system is stable for no delay in the range.
+
+    Raises
+    ------
+    ValueError
+        If the matrices are invalid or ``tau_max`` is not positive and finite.
+
+    Warns
+    -----
+    RuntimeWarning
+        If the crossing count and the mid-point check disagree (a crossing missed, e.g. a
+        root only touching the axis); the mid-point verdict is used.
+
+    See Also
+    --------
+    delay_margin, spectral_abscissa
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from dobc_control.analysis import stable_delay_intervals
+    >>> A = np.array([[-2.0, 0.0], [0.0, -0.9]])
+    >>> Ad = np.array([[-1.0, 0.0], [-1.0, -1.0]])
+    >>> [(lo, round(hi, 6)) for lo, hi in stable_delay_intervals(A, Ad, 10.0)]
+    [(0.0, 6.172581)]
+    """
+    A, Ad = _as_system(A, Ad)
+    tau_max = _as_delay(tau_max, "tau_max", positive=True)
+    if _has_zero_root(A, Ad):
+        return []
+    _, unstable = _abscissa_at_zero(A, Ad)
+    events = _crossing_events(A, Ad, tau_max)
+
+    # Sub-intervals between consecutive crossing delays, each with its root count.
+    bounds: list[float] = [0.0]
+    counts: list[int] = []
+    for ev in events:
+        if ev.tau <= 0.0:
+            unstable += ev.change
+            continue
+        if ev.tau >= tau_max:
+            break
+        counts.append(unstable)
+        bounds.append(ev.tau)
+        unstable += ev.change
+    counts.append(unstable)
+    bounds.append(tau_max)
+
+    stable = [cnt == 0 for cnt in counts]
+    for i, (lo, hi) in enumerate(itertools.pairwise(bounds)):
+        # The crossing count is exact when no crossing was missed; the roots at the
+        # mid-point check that independently.
+        mid_stable = spectral_abscissa(A, Ad, 0.5 * (lo + hi)) < 0.0
+        if mid_stable != stable[i]:
+            warnings.warn(
+                f"stable_delay_intervals: the crossing count says the system is "
+                f"{'stable' if stable[i] else 'unstable'} for {lo:.6g} < tau < {hi:.6g}, "
+                "the characteristic roots at the mid-point say otherwise; using the roots",
+                RuntimeWarning,
+                stacklevel=2,
+            )
+            stable[i] = mid_stable
+    return [
+        (lo, hi)
+        for lo, hi, ok in zip(bounds[:-1], bounds[1:], stable, strict=True)
+        if ok and hi > lo
+    ]
