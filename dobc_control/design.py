@@ -175,6 +175,7 @@ def dobc_design(
     alpha: ArrayLike | str = (1.0, 1.0, 1.0, 1.0),
     solver: str = "clarabel",
     bound: float = 1e4,
+    observer_decay: float = 0.0,
     compensate: bool = True,
     solver_options: Mapping[str, Any] | None = None,
     search_box: tuple[float, float] = (1e-3, 1e3),
@@ -209,6 +210,11 @@ def dobc_design(
         (e.g. ``"cvxopt"``, ``"mosek"``).
     bound : float
         Norm bound on the unknowns (as MATLAB's ``feasp`` feasibility radius).
+    observer_decay : float
+        beta >= 0. When positive, also require every eigenvalue of W + L B V to have real part
+        below -beta (the LMI P2 (W + LBV) + (W + LBV)' P2 < -2 beta P2, beside (14)). Theorem 1
+        alone leaves the observer's speed free, and its feasibility optimum can be a slow
+        observer; this shapes it without touching (14).
     compensate : bool
         False gives u = K x with the observer still running (a baseline).
     solver_options : mapping, optional
@@ -251,7 +257,11 @@ def dobc_design(
     bound = float(bound)
     if not (np.isfinite(bound) and bound > 0):
         raise ValueError(f"bound must be a positive number; got {bound!r}")
+    decay = float(observer_decay)
+    if not (np.isfinite(decay) and decay >= 0):
+        raise ValueError(f"observer_decay must be a number >= 0; got {observer_decay!r}")
     options = dict(solver_options or {})
+    options["observer_decay"] = decay
     if isinstance(alpha, str):
         if alpha != "search":
             raise ValueError(f"alpha must be four positive numbers or 'search'; got {alpha!r}")
@@ -261,6 +271,7 @@ def dobc_design(
         alpha_value = check_alpha(alpha)
         solved = _solve_theorem1(data, alpha_value, solver, bound, options)
     report = solved.verified()
+    _check_observer_decay(data, report, decay, solved)
     return ControllerObserver.from_gains(
         plant, exo, report.K, report.L, compensate=compensate,
         alpha=alpha_value, margin=report.max_eig, certificate=solved.certificate,
@@ -328,11 +339,27 @@ class _Solved:
         return report
 
 
+def _check_observer_decay(
+    data: Theorem1Data, report: CertificateReport, decay: float, solved: _Solved
+) -> None:
+    """Recompute the observer's slowest mode from L, independently of the solver."""
+    if decay <= 0:
+        return
+    slowest = float(np.max(np.linalg.eigvals(data.W + report.L @ data.B @ data.V).real))
+    if slowest >= -decay * (1 - 1e-6):
+        raise InfeasibleLMIError(
+            f"the solution's observer W + L B V has a mode at real part {slowest:.6g}, not below "
+            f"-observer_decay = {-decay:g}", status=solved.info.get("status", ""),
+            t=solved.info.get("t"), alpha=solved.alpha)
+
+
 def _solve_theorem1(
     data: Theorem1Data, alpha: Alpha, solver: str, bound: float, options: dict[str, Any]
 ) -> _Solved:
     start = time.perf_counter()
-    model = build_theorem1_problem(data, alpha, bound=bound)
+    options = dict(options)
+    decay = options.pop("observer_decay", 0.0)
+    model = build_theorem1_problem(data, alpha, bound=bound, observer_decay=decay)
     built = time.perf_counter()
     info: dict[str, Any] = {"name": solver, "build_time": built - start}
     if solver == "clarabel":

@@ -40,7 +40,11 @@ class Theorem1Problem:
 
 
 def build_theorem1_problem(
-    data: Theorem1Data, alpha: tuple[float, float, float, float], *, bound: float = 1e4
+    data: Theorem1Data,
+    alpha: tuple[float, float, float, float],
+    *,
+    bound: float = 1e4,
+    observer_decay: float = 0.0,
 ) -> Theorem1Problem:
     """Build LMI (14) of Theorem 1 for the given alpha_1..alpha_4 (Remark 2: fixed, so it is an LMI).
 
@@ -52,6 +56,11 @@ def build_theorem1_problem(
         The positive constants of Lemma 1 as used in (22)-(25).
     bound : float
         Bound on the Frobenius norm of every unknown, which keeps the problem bounded.
+    observer_decay : float
+        beta >= 0. When positive, also require Lambda22 + 2 beta P2 <= t I, i.e.
+        P2 (W + L B V) + (W + L B V)' P2 < -2 beta P2: every eigenvalue of W + L B V then has real
+        part below -beta. This is not part of (14); it shapes the observer's speed, which (14)
+        leaves free.
 
     Returns
     -------
@@ -63,7 +72,6 @@ def build_theorem1_problem(
 
     A, Ad, B = C("A", data.A), C("Ad", data.Ad), C("B", data.B)
     W, V = C("W", data.W), C("V", data.V)
-    Dunc, E1, E2 = C("D", data.Dunc), C("E1", data.E1), C("E2", data.E2)
     tau_D = data.tau_rate
 
     X = picos.SymmetricVariable("X", n)
@@ -78,7 +86,10 @@ def build_theorem1_problem(
     t = picos.RealVariable("t")
 
     # The blocks of (14), named as in the paper.
-    L11 = A * X + B * Y + X * A.T + Y.T * B.T + P1 - Q1 - Q1.T + (a1 + a2) * (Dunc * Dunc.T)
+    L11 = A * X + B * Y + X * A.T + Y.T * B.T + P1 - Q1 - Q1.T
+    if data.has_uncertainty:
+        Dunc, E1, E2 = C("D", data.Dunc), C("E1", data.E1), C("E2", data.E2)
+        L11 += (a1 + a2) * (Dunc * Dunc.T)
     L12 = B * V - Q4
     L13 = Ad * X - Q2 + Q1.T
     L14 = -Q3 + Q1.T
@@ -111,6 +122,8 @@ def build_theorem1_problem(
     problem = picos.Problem()
     problem.set_objective("min", t)
     problem.add_constraint(M << t * picos.I(M.shape[0]))
+    if observer_decay > 0:
+        problem.add_constraint(L22 + 2 * observer_decay * P2 << t * picos.I(q))
     for positive in (X, P1, P2):
         problem.add_constraint(positive >> -t * picos.I(positive.shape[0]))
     unknowns = {"X": X, "P1_bar": P1, "P2": P2, "H": H, "Y": Y,

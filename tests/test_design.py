@@ -1,0 +1,277 @@
+"""dobc_design, verify_certificate and ControllerObserver against independent references."""
+
+import pickle
+
+import control as ct
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+import dobc_control as dc
+from dobc_control.examples import fighter
+from dobc_control.lmi.certificate import lmi14_matrix
+from dobc_control.lmi.data import Theorem1Data
+from dobc_control.lmi.theorem1 import build_theorem1_problem
+
+
+@pytest.fixture(scope="module")
+def models():
+    return fighter.plant(), fighter.exosystem()
+
+
+@pytest.fixture(scope="module")
+def design(models):
+    return dc.dobc_design(*models, alpha=fighter.ALPHA)
+
+
+def test_fighter_design_is_certified(models, design):
+    plant, exo = models
+    # An independent model of (14) (minimise t, unknowns bounded by 1e4) reaches t = -0.35.
+    assert design.margin == pytest.approx(-0.349, abs=5e-3)
+    report = dc.verify_certificate(plant, exo, design.certificate, design.alpha)
+    assert report.feasible and report.max_eig < 0
+    assert report.max_eig == pytest.approx(design.margin)
+    assert set(design.certificate) == {"X", "P1_bar", "P2", "H", "Y", "Q1_bar", "Q2_bar",
+                                       "Q3_bar", "Q4_bar"}
+    X, Y = design.certificate["X"], design.certificate["Y"]
+    np.testing.assert_allclose(design.K @ X, Y, atol=1e-8 * np.abs(Y).max())
+    np.testing.assert_allclose(design.certificate["P2"] @ design.L, design.certificate["H"],
+                               atol=1e-10)
+
+
+def test_lyapunov_consequences_of_the_certificate(models, design):
+    """(14) forces Lambda22 < 0, so P2 (W + LBV) + (W + LBV)' P2 < 0: W + LBV is Hurwitz."""
+    plant, exo = models
+    assert np.max(np.linalg.eigvals(exo.W + design.L @ plant.B @ exo.V).real) < 0
+    # Delay-independent stability of the nominal loop includes tau = 0: A + Ad + BK Hurwitz.
+    assert np.max(np.linalg.eigvals(plant.A + plant.Ad + plant.B @ design.K).real) < 0
+
+
+def test_paper_printed_certificate_violates_lmi14(models):
+    plant, exo = models
+    report = dc.verify_certificate(plant, exo, fighter.PRINTED_CERTIFICATE, fighter.ALPHA)
+    assert not report.feasible
+    # Values recomputed from the printed numbers (see the project's notes on the paper).
+    assert report.max_eig == pytest.approx(4.948, abs=1e-3)
+    assert report.block_max_eig["Lambda22"] == pytest.approx(4.489, abs=1e-3)
+    assert report.violated_blocks == ["Lambda22"]
+    assert report.matrix[4, 4] == pytest.approx(4.18, abs=5e-3)  # Lambda22's (2,2) entry
+    # K = Y X^-1 and L = P2^-1 H reproduce the printed gains to the printed digits.
+    np.testing.assert_allclose(report.K, fighter.K_PRINTED, rtol=2e-4, atol=1e-3)
+    np.testing.assert_allclose(report.L, fighter.L_PRINTED, atol=6e-4)
+    assert "violates" in str(report)
+
+
+def test_picos_model_and_numpy_check_are_the_same_matrix(models, design):
+    """The two transcriptions of (14), PICOS for the solver and numpy for the check, agree."""
+    data = Theorem1Data.from_models(*models)
+    model = build_theorem1_problem(data, design.alpha)
+    for key, var in model.unknowns.items():
+        var.value = design.certificate[key]
+    M_numpy, _ = lmi14_matrix(data, design.alpha, design.certificate)
+    np.testing.assert_allclose(np.array(model.lmi.value), M_numpy, atol=1e-9)
+
+
+def test_clarabel_and_cvxopt_reach_the_same_level(models):
+    by_clarabel = dc.dobc_design(*models)
+    by_cvxopt = dc.dobc_design(*models, solver="cvxopt")
+    assert by_clarabel.solver["name"] == "clarabel" and by_cvxopt.solver["name"] == "cvxopt"
+    assert by_clarabel.solver["t"] == pytest.approx(by_cvxopt.solver["t"], abs=1e-5)
+
+
+def test_raw_matrix_form_matches_model_form(models, design):
+    raw = dc.dobc_design(fighter.A, fighter.B, fighter.AD, fighter.W, fighter.V,
+                         Dunc=fighter.DUNC, E1=fighter.E1, E2=fighter.E2, tau_rate=0.5)
+    assert raw.margin == pytest.approx(design.margin, abs=1e-6)
+
+
+def test_observer_decay_places_the_observer(models):
+    decayed = dc.dobc_design(*models, observer_decay=1.0)
+    plant, exo = models
+    assert np.max(np.linalg.eigvals(exo.W + decayed.L @ plant.B @ exo.V).real) < -1.0
+    assert decayed.margin < 0
+
+
+def test_uncontrollable_unstable_mode_is_infeasible():
+    plant = dc.UncertainDelaySystem(np.diag([1.0, -1.0]), [[0.0], [1.0]], Ad=0.1 * np.eye(2),
+                                    tau_max=1.0, tau_rate=0.2)
+    with pytest.raises(dc.InfeasibleLMIError) as info:
+        dc.dobc_design(plant, dc.ExosystemDisturbance.constant())
+    assert info.value.status == "Solved"
+    assert info.value.t >= -1e-8
+    assert info.value.alpha == (1.0, 1.0, 1.0, 1.0)
+    assert isinstance(info.value, dc.DesignError)
+    assert pickle.loads(pickle.dumps(info.value)).t == info.value.t
+
+
+def test_undetectable_exosystem_is_refused():
+    plant = dc.UncertainDelaySystem(-np.eye(2), [[1.0], [0.0]], tau_max=1.0)
+    exo = dc.ExosystemDisturbance.combine(dc.ExosystemDisturbance.harmonic(1.0),
+                                          dc.ExosystemDisturbance([[0.0]], [[0.0]]))
+    with pytest.raises(ValueError, match="not observable through B V"):
+        dc.dobc_design(plant, exo)
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "pattern"),
+    [
+        ({"alpha": (1, 1, 1)}, "alpha must be four positive"),
+        ({"alpha": (1, 1, 1, -1)}, "alpha must be four positive"),
+        ({"alpha": "grid"}, "alpha must be four positive numbers or 'search'"),
+        ({"solver": "nosuch"}, "solver must be 'clarabel' or one of"),
+        ({"bound": -1.0}, "bound must be a positive number"),
+        ({"observer_decay": -1.0}, "observer_decay must be a number >= 0"),
+    ],
+)
+def test_design_validation_messages(models, kwargs, pattern):
+    with pytest.raises(ValueError, match=pattern):
+        dc.dobc_design(*models, **kwargs)
+
+
+def test_design_refuses_mismatched_models(models):
+    plant, _ = models
+    with pytest.raises(ValueError, match="exo must have as many outputs as the plant has inputs"):
+        dc.dobc_design(plant, dc.ExosystemDisturbance.constant(3))
+    with pytest.raises(ValueError, match="exo must be an ExosystemDisturbance"):
+        dc.dobc_design(plant, np.eye(2))
+    with pytest.raises(ValueError, match=r"raw matrices \(A, B, Ad, W, V\)"):
+        dc.dobc_design(fighter.A, fighter.B)
+
+
+def test_certificate_validation_messages(models):
+    plant, exo = models
+    broken = dict(fighter.PRINTED_CERTIFICATE)
+    del broken["Q4_bar"]
+    with pytest.raises(ValueError, match="certificate is missing Q4_bar"):
+        dc.verify_certificate(plant, exo, broken)
+    bad = dict(fighter.PRINTED_CERTIFICATE, X=np.eye(2))
+    with pytest.raises(ValueError, match=r"certificate\['X'\] must have shape \(3, 3\)"):
+        dc.verify_certificate(plant, exo, bad)
+    skew = dict(fighter.PRINTED_CERTIFICATE, P2=np.triu(np.ones((3, 3))))
+    with pytest.raises(ValueError, match=r"certificate\['P2'\] must be symmetric"):
+        dc.verify_certificate(plant, exo, skew)
+
+
+# -- the pair as python-control systems ---------------------------------------------------------
+
+
+def test_pair_unpacks_prints_and_pickles(models, design):
+    controller, observer = design
+    assert isinstance(controller, ct.StateSpace) and isinstance(observer, ct.StateSpace)
+    assert len(design) == 2 and design[1] is observer
+    np.testing.assert_allclose(controller.D, np.hstack([design.K, -np.eye(2)]))
+    np.testing.assert_allclose(np.sort_complex(ct.poles(observer)),
+                               np.sort_complex(np.linalg.eigvals(design.observer_error_matrix)))
+    text = str(design)
+    assert "margin" in text and "K =" in text and "eig(W + L B V)" in text
+    clone = pickle.loads(pickle.dumps(design))
+    np.testing.assert_array_equal(clone.K, design.K)
+    np.testing.assert_array_equal(clone.observer.A, observer.A)
+    assert clone.observer.input_labels == observer.input_labels
+    assert pickle.loads(pickle.dumps(controller)).ninputs == controller.ninputs
+
+
+def test_observer_matches_eq8_at_a_point(models, design):
+    plant, exo = models
+    _, observer = design
+    rng = np.random.default_rng(1)
+    x, x_tau, u, sigma = (rng.normal(size=k) for k in (3, 3, 2, 3))
+    W, V, L, A, Ad, B = exo.W, exo.V, design.L, plant.A, plant.Ad, plant.B
+    expected = (W + L @ B @ V) @ (sigma - L @ x) + L @ (A @ x + Ad @ x_tau + B @ u)
+    inputs = np.concatenate([x, x_tau, u])
+    np.testing.assert_allclose(observer.A @ sigma + observer.B @ inputs, expected, atol=1e-12)
+    np.testing.assert_allclose(observer.C @ sigma + observer.D @ inputs, V @ (sigma - L @ x),
+                               atol=1e-12)
+
+
+def test_interconnected_delay_free_loop_has_the_separation_spectrum(models, design):
+    """With x(t - tau) := x(t) and no uncertainty, eig = eig(A+Ad+BK) u eig(W+LBV) u eig(W)."""
+    plant, exo = models
+    controller, observer = design
+    n, m = 3, 2
+    labels = plant.state_labels
+    nominal = ct.ss(plant.A + plant.Ad, np.hstack([plant.B, plant.B]), np.eye(n),
+                    np.zeros((n, 2 * m)), inputs=[*plant.input_labels, "d[0]", "d[1]"],
+                    outputs=labels, name="nominal")
+    exo_ss = ct.ss(exo.W, np.zeros((3, 1)), exo.V, np.zeros((m, 1)), inputs=["dummy"],
+                   outputs=["d[0]", "d[1]"], name="exo")
+    observer_tau = ct.ss(observer.A, observer.B, observer.C, observer.D,
+                         inputs=observer.input_labels, outputs=observer.output_labels,
+                         name="observer")
+    connections = [[f"observer.{s}_tau", f"nominal.{s}"] for s in labels]
+    loop = ct.interconnect(
+        [nominal, exo_ss, controller, observer_tau],
+        connections=connections + [
+            *([f"observer.{s}", f"nominal.{s}"] for s in labels),
+            *([f"dobc_controller.{s}", f"nominal.{s}"] for s in labels),
+            *([f"nominal.{u}", f"dobc_controller.{u}"] for u in plant.input_labels),
+            *([f"observer.{u}", f"dobc_controller.{u}"] for u in plant.input_labels),
+            *([f"dobc_controller.d_hat[{j}]", f"observer.d_hat[{j}]"] for j in range(m)),
+            *([f"nominal.d[{j}]", f"exo.d[{j}]"] for j in range(m)),
+        ],
+        inplist=["exo.dummy"], outlist=[f"nominal.{s}" for s in labels],
+    )
+    expected = np.concatenate([
+        np.linalg.eigvals(plant.A + plant.Ad + plant.B @ design.K),
+        np.linalg.eigvals(design.observer_error_matrix),
+        np.linalg.eigvals(exo.W),
+    ])
+    np.testing.assert_allclose(np.sort_complex(ct.poles(loop)), np.sort_complex(expected),
+                               atol=1e-6)
+
+
+def test_from_gains_and_without_compensation(models):
+    plant, exo = models
+    printed = dc.ControllerObserver.from_gains(plant, exo, fighter.K_PRINTED, fighter.L_PRINTED)
+    # The paper prints W + L B V for its L.
+    expected = [[-2.2714, 1.2961, 0], [-1.1115, 0.0244, 0], [0.0223, 0.0020, -1.5]]
+    np.testing.assert_allclose(printed.observer_error_matrix, expected, atol=2e-3)
+    assert printed.margin is None and printed.certificate is None
+    plain = printed.without_compensation()
+    assert not plain.compensate
+    np.testing.assert_array_equal(plain.controller.D[:, 3:], 0)
+    with pytest.raises(ValueError, match=r"K must have shape \(2, 3\)"):
+        dc.ControllerObserver.from_gains(plant, exo, np.eye(3), fighter.L_PRINTED)
+
+
+# -- random systems ------------------------------------------------------------------------------
+
+
+@st.composite
+def random_problem(draw):
+    n = draw(st.integers(2, 8))
+    m = draw(st.integers(1, min(3, n)))
+    seed = draw(st.integers(0, 2**31 - 1))
+    rng = np.random.default_rng(seed)
+    A = rng.normal(size=(n, n))
+    B = rng.normal(size=(n, m))
+    Ad = draw(st.floats(0.0, 0.5)) * rng.normal(size=(n, n))
+    r = draw(st.integers(1, n))
+    scale = draw(st.floats(0.0, 0.4))
+    kind = draw(st.sampled_from(["constant", "harmonic", "both"]))
+    if kind == "constant":
+        exo = dc.ExosystemDisturbance.constant(m)
+    elif kind == "harmonic":
+        exo = dc.ExosystemDisturbance.harmonic(draw(st.floats(0.2, 3.0)), outputs=m)
+    else:
+        exo = dc.ExosystemDisturbance.harmonics([draw(st.floats(0.2, 3.0))], outputs=m,
+                                                constant=True)
+    plant = dc.UncertainDelaySystem(
+        A, B, Ad=Ad, Dunc=np.eye(n), E1=scale * rng.normal(size=(r, n)),
+        E2=scale * rng.normal(size=(r, n)), tau_max=1.0, tau_rate=draw(st.floats(0.0, 0.9)))
+    return plant, exo
+
+
+@settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(random_problem())
+def test_random_designs_are_certified_or_refused(problem):
+    plant, exo = problem
+    try:
+        design = dc.dobc_design(plant, exo)
+    except dc.InfeasibleLMIError as err:
+        assert err.t is None or err.t >= 0 or "independent check" in str(err)
+        return
+    report = dc.verify_certificate(plant, exo, design.certificate, design.alpha)
+    assert report.feasible and design.margin < 0
+    assert np.max(np.linalg.eigvals(exo.W + design.L @ plant.B @ exo.V).real) < 0
