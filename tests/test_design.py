@@ -244,7 +244,7 @@ def random_problem(draw):
     m = draw(st.integers(1, min(3, n)))
     seed = draw(st.integers(0, 2**31 - 1))
     rng = np.random.default_rng(seed)
-    A = rng.normal(size=(n, n))
+    A = rng.normal(size=(n, n)) / np.sqrt(n) - draw(st.floats(0.0, 2.0)) * np.eye(n)
     B = rng.normal(size=(n, m))
     Ad = draw(st.floats(0.0, 0.5)) * rng.normal(size=(n, n))
     r = draw(st.integers(1, n))
@@ -263,6 +263,9 @@ def random_problem(draw):
     return plant, exo
 
 
+OUTCOMES: list[str] = []
+
+
 @settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(random_problem())
 def test_random_designs_are_certified_or_refused(problem):
@@ -271,7 +274,16 @@ def test_random_designs_are_certified_or_refused(problem):
         design = dc.dobc_design(plant, exo)
     except dc.InfeasibleLMIError as err:
         assert err.t is None or err.t >= 0 or "independent check" in str(err)
+        OUTCOMES.append("infeasible")
         return
+    OUTCOMES.append("designed")
     report = dc.verify_certificate(plant, exo, design.certificate, design.alpha)
     assert report.feasible and design.margin < 0
     assert np.max(np.linalg.eigvals(exo.W + design.L @ plant.B @ exo.V).real) < 0
+
+
+def test_random_designs_saw_both_outcomes():
+    """The random family above is not vacuous: it produced designs and refusals both."""
+    if not OUTCOMES:
+        pytest.skip("runs after test_random_designs_are_certified_or_refused")
+    assert {"designed", "infeasible"} <= set(OUTCOMES)
