@@ -101,7 +101,7 @@ def test_plant_pickles_copies_and_prints():
     assert type(copied) is dc.UncertainDelaySystem
     np.testing.assert_array_equal(copied.E1, plant.E1)
     text = str(plant)
-    assert "tau_max = 1" in text and "E1 =" in text and "0.5 + 0.5 sin(t)" in text
+    assert "tau_max = 1" in text and "E1 =" in text and "0.5 + 0.5 sin(1 t)" in text
     assert "tau_rate=0.5" in repr(plant)
 
 

@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..profiles import DiagonalSinusoidUncertainty, SinusoidalDelay
 from ..systems import ExosystemDisturbance, UncertainDelaySystem
 
 __all__ = [
@@ -90,33 +91,13 @@ PRINTED_CERTIFICATE = {
 }
 
 
-class PaperDelay:
-    """tau(t) = 0.5 + 0.5 sin t: it meets (2) with tau_M = 1, tau_D = 0.5 exactly.
-
-    The paper does not say which tau(t) it simulates; this one uses the bounds to the full.
-    A class rather than a lambda, so that a plant carrying it pickles.
-    """
-
-    def __call__(self, t: float) -> float:
-        return 0.5 + 0.5 * np.sin(t)
-
-    def __repr__(self) -> str:
-        return "0.5 + 0.5 sin(t)"
-
-
-class PaperUncertainty:
-    """F(t) = diag(sin t / 2, cos t / 2, sin t / 2), as printed in section 5."""
-
-    def __call__(self, t: float) -> np.ndarray:
-        s, c = 0.5 * np.sin(t), 0.5 * np.cos(t)
-        return np.diag([s, c, s])
-
-    def __repr__(self) -> str:
-        return "diag(sin t/2, cos t/2, sin t/2)"
-
-
-tau_paper = PaperDelay()
-F_paper = PaperUncertainty()
+#: tau(t) = 0.5 + 0.5 sin t: it meets (2) with tau_M = 1, tau_D = 0.5 exactly. The paper does not
+#: say which tau(t) it simulates; this one uses the bounds to the full.
+tau_paper = SinusoidalDelay(mean=0.5, amplitude=0.5, omega=1.0)
+#: F(t) = diag(sin t / 2, cos t / 2, sin t / 2), as printed in section 5.
+F_paper = DiagonalSinusoidUncertainty(
+    amplitudes=(0.5, 0.5, 0.5), omegas=(1.0, 1.0, 1.0), phases=(0.0, np.pi / 2, 0.0)
+)
 
 
 def plant(**kwargs) -> UncertainDelaySystem:
