@@ -221,18 +221,50 @@ def _generator_matrix(A: NDArray, Ad: NDArray, tau: float, N: int) -> NDArray[np
     return M
 
 
-def _root_region_radius(A: NDArray, Ad: NDArray, tau: float, c: float, alpha: float) -> float:
-    """Radius of a disc containing every root with real part >= c.
+@dataclass(frozen=True)
+class _RootRegion:
+    """Data for bounding the roots with real part >= c (see :meth:`radius`)."""
 
-    For such a root s = v^H (A + z Ad) v with |z| = |e^{-s tau}| <= e^{-c tau} and
-    |v| = 1, so |Im s| <= ||(A - A^T)/2|| + e^{-c tau} ||Ad|| (numerical range), while
-    c <= Re s <= alpha.  The disc bounds how fast e^{s theta} may vary on [-tau, 0], which
-    is what the collocation has to resolve.
-    """
-    skew = np.linalg.norm(0.5 * (A - A.T), 2)
-    imag_bound = skew + math.exp(min(-c * tau, 700.0)) * np.linalg.norm(Ad, 2)
-    real_bound = max(abs(c), abs(alpha))
-    return math.hypot(real_bound, imag_bound)
+    skew: float  # ||(A - A^T) / 2||
+    norm_ad: float  # ||Ad||
+    eig_a: NDArray[np.complex128]  # eigenvalues of A
+    kappa: float  # condition number of the eigenvector matrix of A (inf if defective)
+
+    @classmethod
+    def of(cls, A: NDArray, Ad: NDArray) -> _RootRegion:
+        lam, V = sla.eig(A)
+        with np.errstate(all="ignore"):
+            kappa = float(np.linalg.cond(V)) if np.all(np.isfinite(V)) else math.inf
+        if not math.isfinite(kappa) or kappa > 1e12:
+            kappa = math.inf
+        return cls(
+            skew=float(np.linalg.norm(0.5 * (A - A.T), 2)),
+            norm_ad=float(np.linalg.norm(Ad, 2)),
+            eig_a=lam,
+            kappa=kappa,
+        )
+
+    def radius(self, tau: float, c: float, alpha: float) -> float:
+        """Radius of a disc around 0 containing every root with c <= Re s <= alpha.
+
+        Such a root is an eigenvalue of A + z Ad with |z| = |e^{-s tau}| <= e^{-c tau}.
+        Two bounds follow and the smaller is used: from the numerical range,
+        s = v^H (A + z Ad) v with |v| = 1 gives |Im s| <= ||(A - A^T)/2|| +
+        e^{-c tau} ||Ad||; from the Bauer-Fike theorem, s lies within
+        rho = kappa(V) e^{-c tau} ||Ad|| of an eigenvalue of A, and only eigenvalues with
+        Re lambda + rho >= c matter (this keeps fast, well-damped modes of A, which have no
+        roots nearby, from inflating the radius).  The radius bounds how fast e^{s theta}
+        may vary on [-tau, 0], which is what the collocation has to resolve.
+        """
+        growth = math.exp(min(-c * tau, 700.0)) * self.norm_ad
+        real_bound = max(abs(c), abs(alpha))
+        bound = math.hypot(real_bound, self.skew + growth)
+        if math.isfinite(self.kappa):
+            rho = self.kappa * growth
+            near = self.eig_a[self.eig_a.real + rho >= c]
+            bf = float(np.max(np.abs(near))) + rho if near.size else 0.0
+            bound = min(bound, max(bf, real_bound))
+        return bound
 
 
 def _n_cheb_needed(radius: float, tau: float) -> int:
@@ -330,9 +362,10 @@ def rightmost_roots(
     n_cheb : int, optional
         Number ``N`` of Chebyshev intervals on ``[-tau, 0]``.  By default ``N`` is chosen
         adaptively: every root with real part at least that of the k-th returned root lies
-        in a disc of computable radius ``R`` (see Notes), and ``N`` is increased until
-        ``N >= R tau + 10``, which resolves all those roots to near machine precision, and
-        the k-th returned root is resolved.  Giving ``n_cheb`` fixes ``N``.
+        in a disc of computable radius ``R`` (see Notes), and ``N`` is increased until it
+        resolves ``exp(s theta)`` on ``[-tau, 0]`` for all ``|s| <= R`` (about
+        ``N >= 0.6 R tau + 2 (R tau)^(1/3) + 10``), so that no root right of the k-th
+        one can be missed.  Giving ``n_cheb`` fixes ``N``.
 
     Returns
     -------
@@ -363,11 +396,14 @@ def rightmost_roots(
 
     Notes
     -----
-    A root with ``Re s >= c`` satisfies ``s = v^H (A + z Ad) v`` for a unit vector ``v``
-    and ``|z| = |exp(-s tau)| <= exp(-c tau)``, so ``|Im s| <= ||(A - A^T)/2|| +
-    exp(-c tau) ||Ad||``; the adaptive choice of ``N`` rests on this bound.  The cost is
-    a dense eigenvalue problem of size ``n (N + 1)``; a 9-state system with ``tau`` of a
-    few time constants takes a few tens of milliseconds.
+    A root with ``Re s >= c`` is an eigenvalue of ``A + z Ad`` with ``|z| <=
+    exp(-c tau)``.  Hence ``|Im s| <= ||(A - A^T)/2|| + exp(-c tau) ||Ad||`` (numerical
+    range), and ``s`` lies within ``kappa(V) exp(-c tau) ||Ad||`` of an eigenvalue of
+    ``A`` (Bauer-Fike, ``V`` the eigenvectors of ``A``); the adaptive choice of ``N``
+    resolves the smaller of the two regions.  The cost is a dense eigenvalue problem of
+    size ``n (N + 1)``; for a 9-state system with a delay of a few time constants ``N``
+    stays below about 50 and the call takes a few tens of milliseconds (single-threaded
+    BLAS).
 
     Examples
     --------
@@ -393,7 +429,8 @@ def rightmost_roots(
 
     # Start from the resolution that the region of roots with Re s >= 0 needs.
     alpha0 = float(np.max(sla.eigvals(A + Ad).real))
-    N = n_cheb or max(12, _n_cheb_needed(_root_region_radius(A, Ad, tau, 0.0, alpha0), tau))
+    region = _RootRegion.of(A, Ad)
+    N = n_cheb or max(12, _n_cheb_needed(region.radius(tau, 0.0, alpha0), tau))
     n_limit = min(_MAX_CHEB, max(2, _MAX_DISCRETE_SIZE // n - 1))
     m = k + n + 4  # candidates in the closed upper half-plane
     while True:
@@ -406,7 +443,7 @@ def rightmost_roots(
             # Every root right of the k-th one lies in a disc that N has to resolve.
             c = float(expanded[k - 1].real)
             alpha = float(expanded[0].real)
-            need = _n_cheb_needed(_root_region_radius(A, Ad, tau, c, alpha), tau)
+            need = _n_cheb_needed(region.radius(tau, c, alpha), tau)
         else:
             # Too few roots resolved yet: they are further out than N resolves.
             need = math.ceil(1.5 * N_used)
@@ -484,7 +521,13 @@ def spectral_abscissa(A: ArrayLike, Ad: ArrayLike, tau: float) -> float:
     ValueError
         On invalid inputs, as :func:`rightmost_roots`.
     """
-    return float(rightmost_roots(A, Ad, tau, k=1)[0].real)
+    roots = rightmost_roots(A, Ad, tau, k=1)
+    if roots.size == 0:
+        raise RuntimeError(
+            "spectral_abscissa: no characteristic root could be resolved; the system may be "
+            "too badly scaled"
+        )
+    return float(roots[0].real)
 
 
 # ----------------------------------------------------------------------------------------
@@ -594,13 +637,13 @@ def _crossing_candidates_kronecker(A: NDArray, Ad: NDArray) -> list[tuple[float,
     zs = zs[np.isfinite(zs)]
     # Unit-modulus roots of P are double (z and 1 / conj(z) coincide), so they are only
     # accurate to about sqrt(eps); the refinement below restores full accuracy.
-    zs = zs[np.abs(np.abs(zs) - 1.0) <= 1e-5]
+    zs = zs[np.abs(np.abs(zs) - 1.0) <= 1e-4]
     scale = 1.0 + np.linalg.norm(A, 2) + np.linalg.norm(Ad, 2)
     out = []
     for z in zs:
         z = z / abs(z)
         for lam in np.linalg.eigvals(A + z * Ad):
-            if abs(lam.real) <= 1e-5 * scale and lam.imag > 0.0:
+            if abs(lam.real) <= 1e-4 * scale and lam.imag > 0.0:
                 out.append((float(lam.imag), float((-cmath.phase(z)) % (2.0 * math.pi))))
     return out
 
@@ -800,8 +843,9 @@ def stable_delay_intervals(
     given frequency it is the same at every crossing delay, Cooke and van den Driessche
     [CvdD86]_), and the unstable roots are counted from those of ``A + Ad`` at
     ``tau = 0``.  Stability may switch several times, and a system unstable at ``tau = 0``
-    may become stable for larger delays.  Every sub-interval is cross-checked at its
-    mid-point with :func:`spectral_abscissa`.
+    may become stable for larger delays.  Every piece between consecutive crossing delays
+    with at most two unstable roots by the count (a missed crossing pair would be off by
+    two) is cross-checked at its mid-point with :func:`spectral_abscissa`.
 
     Parameters
     ----------
@@ -868,7 +912,10 @@ def stable_delay_intervals(
     stable = [cnt == 0 for cnt in counts]
     for i, (lo, hi) in enumerate(itertools.pairwise(bounds)):
         # The crossing count is exact when no crossing was missed; the roots at the
-        # mid-point check that independently.
+        # mid-point check that independently.  A single missed pair changes a count by 2,
+        # so pieces with more unstable roots than that cannot be stable and are skipped.
+        if counts[i] > 2:
+            continue
         mid_stable = spectral_abscissa(A, Ad, 0.5 * (lo + hi)) < 0.0
         if mid_stable != stable[i]:
             warnings.warn(

@@ -1,0 +1,484 @@
+"""Characteristic roots and delay margins, checked against independent references.
+
+References used here and not computed by the code under test:
+
+* Lambert W roots of scalar equations, ``s = a + W_m(b tau e^{-a tau}) / tau``.
+* The closed-form delay margin of the scalar equation, ``arccos(-a/b) / sqrt(b^2 - a^2)``.
+* Crossing frequencies and directions of ``s^2 + c s + w0^2 + k e^{-s tau}`` from the
+  quadratic ``F(y) = (w0^2 - y)^2 + c^2 y - k^2`` in ``y = omega^2`` (Cooke and van den
+  Driessche): a crossing at a simple root ``y`` moves right when ``F'(y) > 0``.
+* The argument principle: the number of zeros of ``det(s I - A - Ad e^{-s tau})`` in the
+  right half-plane from the winding number along a box that contains them all.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+import time
+import warnings
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+from scipy.special import lambertw
+
+from dobc_control.analysis import (
+    delay_margin,
+    rightmost_roots,
+    spectral_abscissa,
+    stable_delay_intervals,
+)
+
+# The classic benchmark x' = A x + Ad x(t - tau) of the delay-system literature.
+A_BENCH = np.array([[-2.0, 0.0], [0.0, -0.9]])
+AD_BENCH = np.array([[-1.0, 0.0], [-1.0, -1.0]])
+
+
+# ----------------------------------------------------------------------------------------
+# Independent references
+# ----------------------------------------------------------------------------------------
+
+
+def sort_roots(r: np.ndarray) -> np.ndarray:
+    """The documented order: real part descending, then imaginary part descending."""
+    r = np.asarray(r, dtype=complex)
+    return r[np.lexsort((-r.imag, -r.real))]
+
+
+def lambert_roots(a: float, b: float, tau: float, branches: int = 40) -> np.ndarray:
+    """Roots of s - a - b e^{-s tau} = 0 from the branches of the Lambert W function."""
+    w = np.array([lambertw(b * tau * math.exp(-a * tau), m) for m in range(-branches, branches)])
+    return sort_roots(a + w / tau)
+
+
+def char_det(A: np.ndarray, Ad: np.ndarray, tau: float, s: np.ndarray) -> np.ndarray:
+    n = A.shape[0]
+    s = np.asarray(s, dtype=complex)
+    M = s[:, None, None] * np.eye(n) - A - np.exp(-s * tau)[:, None, None] * Ad
+    return np.linalg.det(M)
+
+
+def rhp_zero_count(A: np.ndarray, Ad: np.ndarray, tau: float) -> int:
+    """Zeros of det Delta in Re s > 0 by the argument principle.
+
+    Every such zero satisfies |s| <= ||A|| + ||Ad||, so a box slightly larger contains
+    them all; the winding number of det Delta along its boundary counts them.
+    """
+    A, Ad = np.atleast_2d(A).astype(float), np.atleast_2d(Ad).astype(float)
+    R = np.linalg.norm(A, 2) + np.linalg.norm(Ad, 2) + 1.0
+    m = 5000
+    while True:
+        t = np.linspace(0.0, 1.0, m, endpoint=False)
+        # Up the imaginary axis, right along the top, down, and back left: clockwise
+        # around the box, so the winding number counts the zeros negatively.
+        path = np.concatenate(
+            [1j * R * (2 * t - 1), R * t + 1j * R, R + 1j * R * (1 - 2 * t), R * (1 - t) - 1j * R]
+        )
+        f = char_det(A, Ad, tau, np.append(path, path[0]))
+        dphase = np.diff(np.unwrap(np.angle(f)))
+        if np.max(np.abs(dphase)) < 0.5:
+            return round(-dphase.sum() / (2 * math.pi))
+        # A zero close to the contour: sample more finely.
+        m *= 4
+        assert m <= 400000, "a zero lies on the contour"
+
+
+def oscillator(c: float, w0: float, k: float) -> tuple[np.ndarray, np.ndarray]:
+    """State-space form of x'' + c x' + w0^2 x + k x(t - tau) = 0."""
+    return np.array([[0.0, 1.0], [-(w0**2), -c]]), np.array([[0.0, 0.0], [-k, 0.0]])
+
+
+def oscillator_intervals(c: float, w0: float, k: float, tau_max: float) -> list[tuple]:
+    """Stability intervals of x'' + c x' + w0^2 x + k x(t - tau) = 0 by hand analysis.
+
+    At s = j omega: cos(omega tau) = (omega^2 - w0^2) / k and sin(omega tau) = c omega / k,
+    so y = omega^2 solves F(y) = y^2 + (c^2 - 2 w0^2) y + w0^4 - k^2 = 0, and the pair of
+    roots moves into the right half-plane when F'(y) > 0.
+    """
+    p, q = c * c - 2 * w0**2, w0**4 - k * k
+    disc = p * p - 4 * q
+    ys = [] if disc < 0 else [(-p + sg * math.sqrt(disc)) / 2 for sg in (1, -1)]
+    events = []
+    for y in ys:
+        if y <= 0:
+            continue
+        w = math.sqrt(y)
+        theta = math.atan2(c * w / k, (y - w0**2) / k) % (2 * math.pi)
+        direction = 2 if 2 * y + p > 0 else -2
+        m = 0
+        while (theta + 2 * math.pi * m) / w <= tau_max:
+            events.append(((theta + 2 * math.pi * m) / w, direction))
+            m += 1
+    events.sort()
+    # Roots of s^2 + c s + w0^2 + k in the right half-plane at tau = 0.
+    unstable = int(np.sum(np.roots([1.0, c, w0**2 + k]).real > 0))
+    bounds, counts = [0.0], []
+    for tau_c, d in events:
+        counts.append(unstable)
+        bounds.append(tau_c)
+        unstable += d
+    counts.append(unstable)
+    bounds.append(tau_max)
+    return [(lo, hi) for lo, hi, u in zip(bounds[:-1], bounds[1:], counts, strict=False) if u == 0]
+
+
+def relative_residual(A, Ad, tau, s) -> float:
+    """sigma_min(Delta(s)) / ||Delta(s)||_2."""
+    A, Ad = np.atleast_2d(A).astype(float), np.atleast_2d(Ad).astype(float)
+    D = s * np.eye(A.shape[0]) - A - np.exp(-s * tau) * Ad
+    sv = np.linalg.svd(D, compute_uv=False)
+    return sv[-1] / sv[0]
+
+
+def assert_intervals_close(got, expected, atol=1e-9):
+    assert len(got) == len(expected), (got, expected)
+    for (lo, hi), (elo, ehi) in zip(got, expected, strict=False):
+        assert lo == pytest.approx(elo, abs=atol) and hi == pytest.approx(ehi, abs=atol)
+
+
+# ----------------------------------------------------------------------------------------
+# The 2-state benchmark
+# ----------------------------------------------------------------------------------------
+
+
+def test_benchmark_delay_margin():
+    tau_star = delay_margin(A_BENCH, AD_BENCH)
+    assert tau_star == pytest.approx(6.172581, abs=5e-7)
+    # det Delta factors into s + 2 + e^{-s tau} and s + 0.9 + e^{-s tau}; only the second
+    # can cross, at omega = sqrt(1 - 0.81), with the closed-form delay below.
+    assert tau_star == pytest.approx(math.acos(-0.9) / math.sqrt(0.19), rel=1e-12)
+
+
+def test_benchmark_crossing_frequency():
+    tau_star = delay_margin(A_BENCH, AD_BENCH)
+    roots = rightmost_roots(A_BENCH, AD_BENCH, tau_star, k=2)
+    np.testing.assert_allclose(roots, [1j * math.sqrt(0.19), -1j * math.sqrt(0.19)], atol=1e-9)
+
+
+def test_benchmark_roots_at_unit_delay():
+    roots = rightmost_roots(A_BENCH, AD_BENCH, 1.0, k=6)
+    np.testing.assert_allclose(roots[:2], [-0.577745 + 1.752634j, -0.577745 - 1.752634j], atol=1e-6)
+    ref = sort_roots(
+        np.concatenate([lambert_roots(-2.0, -1.0, 1.0), lambert_roots(-0.9, -1.0, 1.0)])
+    )
+    np.testing.assert_allclose(roots, ref[:6], rtol=1e-12, atol=1e-12)
+
+
+def test_benchmark_intervals():
+    got = stable_delay_intervals(A_BENCH, AD_BENCH, 20.0)
+    assert_intervals_close(got, [(0.0, math.acos(-0.9) / math.sqrt(0.19))])
+
+
+# ----------------------------------------------------------------------------------------
+# Scalar equations: Lambert W and the closed-form margin
+# ----------------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize(
+    ("a", "b", "tau"),
+    [
+        (0.0, -1.0, 1.0),
+        (0.0, -2.0, 0.5),
+        (0.0, 1.0, 1.0),
+        (0.0, -0.2, 7.0),
+        (0.0, -1.0, 20.0),
+        (-1.0, -3.0, 2.0),
+        (0.5, -2.0, 1.0),
+        (-1.0, 0.5, 3.0),
+        (-5.0, 1.0, 0.01),
+        (-3.0, 2.5, 10.0),
+    ],
+)
+def test_scalar_roots_match_lambert_w(a, b, tau):
+    roots = rightmost_roots(a, b, tau, k=10)
+    ref = lambert_roots(a, b, tau)[:10]
+    np.testing.assert_allclose(roots, ref, rtol=1e-11, atol=1e-12)
+    assert spectral_abscissa(a, b, tau) == pytest.approx(ref[0].real, rel=1e-12, abs=1e-14)
+
+
+@pytest.mark.parametrize(("a", "b"), [(-0.9, -1.0), (0.0, -1.0), (0.5, -2.0), (-1.0, -5.0)])
+def test_scalar_delay_margin_closed_form(a, b):
+    tau_star = math.acos(-a / b) / math.sqrt(b * b - a * a)
+    assert delay_margin(a, b) == pytest.approx(tau_star, rel=1e-12)
+    # A scalar equation that loses stability never regains it.
+    assert_intervals_close(stable_delay_intervals(a, b, 5 * tau_star), [(0.0, tau_star)])
+
+
+@pytest.mark.parametrize(("a", "b"), [(-2.0, -1.0), (-2.0, 1.5), (-1.0, 0.0)])
+def test_scalar_delay_independent_stability(a, b):
+    assert delay_margin(a, b) == math.inf
+    assert stable_delay_intervals(a, b, 50.0) == [(0.0, 50.0)]
+
+
+def test_delay_margin_tau_max_truncates():
+    assert delay_margin(A_BENCH, AD_BENCH, tau_max=5.0) == math.inf
+    assert delay_margin(A_BENCH, AD_BENCH, tau_max=7.0) == pytest.approx(6.172581, abs=5e-7)
+
+
+# ----------------------------------------------------------------------------------------
+# Stability switches and delay-induced stability
+# ----------------------------------------------------------------------------------------
+
+OSCILLATORS = [
+    # stable, unstable, stable, unstable (two switches back to stability)
+    (0.05, 1.0, 0.3, 15.0),
+    (0.1, 1.0, 0.5, 15.0),
+    # unstable at tau = 0 (negative damping), stabilised by the delay
+    (-0.1, 1.0, 0.5, 10.0),
+    (-0.1, 1.0, -0.5, 10.0),
+    # delay-independent stability (|k| < F-root free)
+    (1.0, 1.0, 0.2, 20.0),
+]
+
+
+@pytest.mark.parametrize(("c", "w0", "k", "tau_max"), OSCILLATORS)
+def test_oscillator_intervals_match_hand_analysis(c, w0, k, tau_max):
+    A, Ad = oscillator(c, w0, k)
+    got = stable_delay_intervals(A, Ad, tau_max)
+    assert_intervals_close(got, oscillator_intervals(c, w0, k, tau_max))
+
+
+def test_stability_switches_present():
+    A, Ad = oscillator(0.05, 1.0, 0.3)
+    got = stable_delay_intervals(A, Ad, 15.0)
+    assert len(got) == 3 and got[0][0] == 0.0
+
+
+@pytest.mark.parametrize(("c", "w0", "k", "tau_max"), OSCILLATORS[:4])
+def test_oscillator_intervals_argument_principle(c, w0, k, tau_max):
+    """Mid-points and quarter-points of every piece, counted by the argument principle."""
+    A, Ad = oscillator(c, w0, k)
+    got = stable_delay_intervals(A, Ad, tau_max)
+    edges = sorted({0.0, tau_max, *(e for iv in got for e in iv)})
+    for lo, hi in itertools.pairwise(edges):
+        for frac in (0.25, 0.5, 0.75):
+            tau = lo + frac * (hi - lo)
+            inside = any(a < tau < b for a, b in got)
+            assert (rhp_zero_count(A, Ad, tau) == 0) == inside, tau
+            assert (spectral_abscissa(A, Ad, tau) < 0) == inside, tau
+
+
+def test_unstable_at_zero_raises_with_pointer():
+    A, Ad = oscillator(-0.1, 1.0, 0.5)
+    with pytest.raises(ValueError, match="stable_delay_intervals"):
+        delay_margin(A, Ad)
+    got = stable_delay_intervals(A, Ad, 10.0)
+    assert len(got) == 1 and got[0][0] > 0.0
+
+
+def test_similarity_transform_and_identical_subsystems():
+    """General (non-companion) matrices and a double crossing of two equal subsystems."""
+    A1, Ad1 = oscillator(0.05, 1.0, 0.3)
+    rng = np.random.default_rng(3)
+    T = rng.standard_normal((4, 4)) + 3 * np.eye(4)
+    A = T @ np.kron(np.eye(2), A1) @ np.linalg.inv(T)
+    Ad = T @ np.kron(np.eye(2), Ad1) @ np.linalg.inv(T)
+    got = stable_delay_intervals(A, Ad, 15.0)
+    assert_intervals_close(got, oscillator_intervals(0.05, 1.0, 0.3, 15.0), atol=1e-8)
+    r = rightmost_roots(A, Ad, 2.0, k=4)
+    r1 = rightmost_roots(A1, Ad1, 2.0, k=2)
+    np.testing.assert_allclose(r, np.repeat(r1, 2), atol=1e-10)
+
+
+# ----------------------------------------------------------------------------------------
+# Roots: residuals, tau = 0, multiplicities, delay-free systems
+# ----------------------------------------------------------------------------------------
+
+
+def random_system(seed: int, n: int) -> tuple[np.ndarray, np.ndarray]:
+    rng = np.random.default_rng(seed)
+    return rng.standard_normal((n, n)) - 2 * np.eye(n), 0.7 * rng.standard_normal((n, n))
+
+
+@pytest.mark.parametrize("seed", range(4))
+@pytest.mark.parametrize("tau", [0.05, 0.7, 3.0])
+def test_roots_have_tiny_residual(seed, tau):
+    A, Ad = random_system(seed, 2 + seed)
+    roots = rightmost_roots(A, Ad, tau, k=8)
+    assert roots.shape == (8,)
+    for s in roots:
+        assert relative_residual(A, Ad, tau, s) < 1e-8
+    # Sorted, and conjugate-symmetric as the roots of a real system must be.
+    np.testing.assert_array_equal(roots, sort_roots(roots))
+    assert np.all(np.diff(roots.real) <= 0)
+
+
+def test_tau_zero_is_eigenvalues_of_sum():
+    A, Ad = random_system(7, 4)
+    ev = sort_roots(np.linalg.eigvals(A + Ad))
+    np.testing.assert_allclose(rightmost_roots(A, Ad, 0.0, k=4), ev, atol=1e-12)
+    # tau = 0 has only n roots.
+    assert rightmost_roots(A, Ad, 0.0, k=10).size == 4
+
+
+def test_multiple_roots_are_repeated():
+    ref = lambert_roots(-1.0, -0.5, 1.0)
+    # Semisimple: three identical decoupled equations.
+    np.testing.assert_allclose(
+        rightmost_roots(-np.eye(3), -0.5 * np.eye(3), 1.0, k=7), np.repeat(ref, 3)[:7], atol=1e-12
+    )
+    # Defective: a Jordan coupling, det Delta = (s + 1 + 0.5 e^{-s})^2.
+    J = np.array([[-1.0, 1.0], [0.0, -1.0]])
+    np.testing.assert_allclose(
+        rightmost_roots(J, -0.5 * np.eye(2), 1.0, k=6), np.repeat(ref, 2)[:6], atol=1e-10
+    )
+
+
+def test_delay_free_systems():
+    A = np.array([[-1.0, 1.0], [0.0, -2.0]])
+    np.testing.assert_allclose(rightmost_roots(A, np.zeros((2, 2)), 1.0), [-1.0, -2.0])
+    # A nilpotent coupling leaves det Delta = det(s I - A).
+    np.testing.assert_allclose(rightmost_roots(A, [[0.0, 1.0], [0.0, 0.0]], 1.0), [-1.0, -2.0])
+    assert delay_margin(A, np.zeros((2, 2))) == math.inf
+
+
+def test_fixed_resolution():
+    roots = rightmost_roots(0.0, -1.0, 1.0, k=4, n_cheb=30)
+    np.testing.assert_allclose(roots, lambert_roots(0.0, -1.0, 1.0)[:4], atol=1e-12)
+
+
+def test_root_at_zero_for_every_delay():
+    # A + Ad singular: s = 0 is a root for every delay, never exponentially stable.
+    A = np.array([[-1.0, 0.0], [0.0, -1.0]])
+    Ad = np.array([[1.0, 0.0], [0.0, -0.5]])
+    assert stable_delay_intervals(A, Ad, 10.0) == []
+    with pytest.raises(ValueError, match="not exponentially stable"):
+        delay_margin(A, Ad)
+
+
+def test_constant_unstable_mode_singular_pencil():
+    # Modes +1 and -1 untouched by the delay make the Kronecker pencil singular; the
+    # fallback sweep must still report that the system is never stable.
+    A1, Ad1 = oscillator(0.1, 1.0, 0.5)
+    A = np.zeros((4, 4))
+    A[:2, :2] = A1
+    A[2, 2], A[3, 3] = 1.0, -1.0
+    Ad = np.zeros((4, 4))
+    Ad[:2, :2] = Ad1
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        assert stable_delay_intervals(A, Ad, 10.0) == []
+    assert spectral_abscissa(A, Ad, 2.0) == pytest.approx(1.0, abs=1e-12)
+
+
+# ----------------------------------------------------------------------------------------
+# Random systems against the argument principle
+# ----------------------------------------------------------------------------------------
+
+
+@settings(
+    max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow], derandomize=True
+)
+@given(
+    n=st.integers(2, 4),
+    seed=st.integers(0, 2**31 - 1),
+    tau=st.floats(0.05, 4.0),
+    shift=st.floats(0.0, 2.0),
+)
+def test_random_abscissa_sign_matches_argument_principle(n, seed, tau, shift):
+    rng = np.random.default_rng(seed)
+    A = rng.standard_normal((n, n)) - shift * np.eye(n)
+    Ad = rng.standard_normal((n, n))
+    alpha = spectral_abscissa(A, Ad, tau)
+    if abs(alpha) < 1e-2:
+        return  # too close to the axis for a sampled contour
+    roots = rightmost_roots(A, Ad, tau, k=n + 6)
+    count = rhp_zero_count(A, Ad, tau)
+    assert count == int(np.sum(roots.real > 0))
+    assert (alpha < 0) == (count == 0)
+
+
+@settings(max_examples=15, deadline=None, derandomize=True)
+@given(n=st.integers(2, 4), seed=st.integers(0, 2**31 - 1))
+def test_random_delay_margin_consistent_with_roots(n, seed):
+    rng = np.random.default_rng(seed)
+    A = rng.standard_normal((n, n)) - 2.5 * np.eye(n)
+    Ad = 1.5 * rng.standard_normal((n, n))
+    if np.max(np.linalg.eigvals(A + Ad).real) > -1e-2:
+        with pytest.raises(ValueError):
+            delay_margin(A, Ad)
+        return
+    tau_star = delay_margin(A, Ad)
+    if math.isinf(tau_star):
+        for tau in (0.5, 3.0, 10.0):
+            assert spectral_abscissa(A, Ad, tau) < 0
+        return
+    assert spectral_abscissa(A, Ad, 0.97 * tau_star) < 0
+    assert abs(spectral_abscissa(A, Ad, tau_star)) < 1e-9
+    assert spectral_abscissa(A, Ad, 1.03 * tau_star) > 0
+    ivs = stable_delay_intervals(A, Ad, 1.5 * tau_star)
+    assert ivs[0][0] == 0.0 and ivs[0][1] == pytest.approx(tau_star, rel=1e-12)
+    # Unstable from the margin up to the next stable interval, if any.
+    hi = ivs[1][0] if len(ivs) > 1 else 1.5 * tau_star
+    assert rhp_zero_count(A, Ad, 0.5 * (tau_star + hi)) > 0
+
+
+# ----------------------------------------------------------------------------------------
+# Size and speed
+# ----------------------------------------------------------------------------------------
+
+
+def test_nine_state_system_is_fast():
+    rng = np.random.default_rng(11)
+    A = rng.standard_normal((9, 9)) - 3 * np.eye(9)
+    Ad = 0.5 * rng.standard_normal((9, 9))
+    rightmost_roots(A, Ad, 0.5)  # warm-up of the LAPACK code paths
+    t0 = time.perf_counter()
+    roots = rightmost_roots(A, Ad, 1.0)
+    margin = delay_margin(A, Ad)
+    elapsed = time.perf_counter() - t0
+    assert roots.size == 6 and all(relative_residual(A, Ad, 1.0, s) < 1e-8 for s in roots)
+    assert margin > 0
+    # Typically well under 0.1 s; the bound leaves room for a loaded machine.
+    assert elapsed < 3.0
+
+
+# ----------------------------------------------------------------------------------------
+# Invalid inputs
+# ----------------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize(
+    ("A", "Ad", "match"),
+    [
+        (np.ones((2, 3)), np.ones((2, 3)), "A must be a non-empty square"),
+        (np.eye(2), np.eye(3), "same shape"),
+        ([1.0, 2.0], [1.0, 2.0], "A must be a non-empty square"),
+        (np.eye(2), [[np.nan, 0], [0, 1]], "Ad must have finite"),
+        (np.eye(2) * 1j, np.eye(2), "A must be a real"),
+        ("abc", np.eye(2), "A must be a real numeric"),
+        (np.zeros((0, 0)), np.zeros((0, 0)), "non-empty"),
+    ],
+)
+def test_bad_matrices(A, Ad, match):
+    with pytest.raises(ValueError, match=match):
+        rightmost_roots(A, Ad, 1.0)
+    with pytest.raises(ValueError, match=match):
+        delay_margin(A, Ad)
+
+
+@pytest.mark.parametrize("tau", [-1.0, math.inf, math.nan, "1", None, [1.0]])
+def test_bad_delay(tau):
+    with pytest.raises(ValueError, match="tau"):
+        rightmost_roots(A_BENCH, AD_BENCH, tau)
+    with pytest.raises(ValueError, match="tau"):
+        spectral_abscissa(A_BENCH, AD_BENCH, tau)
+
+
+@pytest.mark.parametrize("k", [0, -2, 1.5, True, "3"])
+def test_bad_k(k):
+    with pytest.raises(ValueError, match="k must be"):
+        rightmost_roots(A_BENCH, AD_BENCH, 1.0, k=k)
+
+
+def test_bad_n_cheb_and_tau_max():
+    with pytest.raises(ValueError, match="n_cheb"):
+        rightmost_roots(A_BENCH, AD_BENCH, 1.0, n_cheb=1)
+    with pytest.raises(ValueError, match="tau_max"):
+        stable_delay_intervals(A_BENCH, AD_BENCH, 0.0)
+    with pytest.raises(ValueError, match="tau_max"):
+        stable_delay_intervals(A_BENCH, AD_BENCH, math.inf)
+    with pytest.raises(ValueError, match="tau_max"):
+        delay_margin(A_BENCH, AD_BENCH, tau_max=-1.0)
