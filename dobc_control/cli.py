@@ -1,0 +1,305 @@
+"""The ``dobc-control`` command: ``demo`` (the paper's example) and ``design SPEC.toml``.
+
+Every error a user can cause (a bad spec, an infeasible LMI, an output folder in the way) is
+printed as one line on stderr with exit status 2; no traceback.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from collections.abc import Callable, Sequence
+from contextlib import contextmanager
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+__all__ = ["main"]
+
+
+class CLIError(Exception):
+    """An error to report in one line with exit status 2."""
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of ``dobc-control``; returns the exit status."""
+    parser = _parser()
+    args = parser.parse_args(argv)
+    if args.command is None:
+        args = parser.parse_args(["demo", *(argv or [])])
+    from .exceptions import DesignError
+
+    try:
+        if args.command == "demo":
+            run_demo(args)
+        else:
+            run_design(args)
+    except (CLIError, DesignError, ValueError, OSError) as exc:
+        message = " ".join(str(exc).split())
+        print(f"dobc-control: error: {message}", file=sys.stderr)
+        return 2
+    return 0
+
+
+def _parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="dobc-control",
+        description="Disturbance-observer-based robust control of uncertain time-delay systems.",
+    )
+    sub = parser.add_subparsers(dest="command")
+    demo = sub.add_parser("demo", help="reproduce the paper's example (section 5) end to end")
+    demo.add_argument("--out", default="dobc-results", help="output folder (default %(default)s)")
+    demo.add_argument("--force", action="store_true", help="write into a non-empty folder")
+    demo.add_argument("--T", type=float, default=20.0, help="horizon in s (default %(default)s)")
+    demo.add_argument(
+        "--observer-decay", type=float, default=0.5,
+        help="require eig(W + LBV) to have real part below -beta beside (14); 0 solves (14) "
+             "alone, whose optimum leaves a slow observer (default %(default)s)",
+    )
+    demo.add_argument("--quiet", action="store_true", help="no progress display")
+    design = sub.add_parser("design", help="design (and simulate) a system from a TOML spec")
+    design.add_argument("spec", help="the spec file (TOML; see the documentation)")
+    design.add_argument("--out", default="dobc-results", help="output folder (default %(default)s)")
+    design.add_argument("--force", action="store_true", help="write into a non-empty folder")
+    design.add_argument("--quiet", action="store_true", help="no progress display")
+    return parser
+
+
+# -- the two commands ---------------------------------------------------------------------------
+
+
+def run_demo(args: argparse.Namespace) -> dict[str, Any]:
+    """The paper's section 5: design, the printed certificate's check, simulations, figures."""
+    from .design import ControllerObserver, verify_certificate
+    from .examples import fighter
+
+    out = _output_folder(args.out, args.force)
+    plant, exo = fighter.plant(), fighter.exosystem()
+    initial = {"x0": fighter.X0, "xi0": fighter.XI0, "dhat0": fighter.D_HAT0}
+    design_kwargs = {"alpha": fighter.ALPHA, "observer_decay": args.observer_decay}
+    with _progress(6, args.quiet) as step:
+        report = run_case(plant, exo, design_kwargs, {"T": args.T, **initial}, out, step,
+                          units=fighter.STATE_UNITS)
+        step("checking the paper's printed certificate")
+        printed = verify_certificate(plant, exo, fighter.PRINTED_CERTIFICATE, fighter.ALPHA)
+        step("simulating the paper's printed gains")
+        paper = ControllerObserver.from_gains(plant, exo, fighter.K_PRINTED, fighter.L_PRINTED)
+        from .simulate import simulate
+
+        resp = simulate(plant, exo, paper, args.T, **initial)
+    report["paper_printed_certificate"] = _certificate_summary(printed)
+    report["steady_state_error"]["paper_printed_gains"] = _steady_state(resp)
+    _write_json(out / "report.json", report)
+    _print_summary(report)
+    print(
+        "The paper's printed solution violates (14): largest eigenvalue "
+        f"{printed.max_eig:+.4f}, violated block(s) {', '.join(printed.violated_blocks)}."
+    )
+    print(f"Results written to {out}/")
+    return report
+
+
+def run_design(args: argparse.Namespace) -> dict[str, Any]:
+    """Design (and simulate, when the spec asks) a user's system."""
+    from .spec import load_spec
+
+    spec = load_spec(args.spec)
+    out = _output_folder(args.out, args.force)
+    with _progress(4 if spec.simulation else 1, args.quiet) as step:
+        report = run_case(spec.plant, spec.exo, spec.design, spec.simulation, out, step)
+    _write_json(out / "report.json", report)
+    _print_summary(report)
+    print(f"Results written to {out}/")
+    return report
+
+
+def run_case(
+    plant, exo, design_kwargs: dict[str, Any], simulation: dict[str, Any] | None,
+    out: Path, step: Callable[[str], None], *, units: Sequence[str] | None = None,
+) -> dict[str, Any]:
+    """Design, check and (optionally) simulate one case; write its figures; return its report."""
+    from .design import dobc_design, verify_certificate
+
+    step("solving LMI (14)")
+    start = time.perf_counter()
+    design = dobc_design(plant, exo, **design_kwargs)
+    design_time = time.perf_counter() - start
+    check = verify_certificate(plant, exo, design.certificate, design.alpha)
+    report: dict[str, Any] = {
+        "plant": plant.name,
+        "alpha": list(design.alpha),
+        "observer_decay": design_kwargs.get("observer_decay", 0.0),
+        "K": design.K.tolist(),
+        "L": design.L.tolist(),
+        "margin": design.margin,
+        "observer_eigenvalues": _complex_list(np.linalg.eigvals(design.observer_error_matrix)),
+        "closed_loop_eigenvalues_tau0": _complex_list(
+            np.linalg.eigvals(plant.A + plant.Ad + plant.B @ design.K)),
+        "solver": {k: v for k, v in design.solver.items() if k != "search"},
+        "design_time_s": design_time,
+        "certificate": _certificate_summary(check),
+    }
+    if "search" in design.solver:
+        report["solver"]["alpha_search_solves"] = design.solver["search"]["solves"]
+    if simulation:
+        report.update(_simulate_case(plant, exo, design, simulation, out, step, units))
+    return report
+
+
+def _simulate_case(plant, exo, design, simulation, out, step, units) -> dict[str, Any]:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from .plotting import plot_compensation, plot_disturbance_estimate, plot_states
+    from .simulate import simulate
+
+    kwargs = dict(simulation)
+    T = kwargs.pop("T", 20.0)
+    if "d0" in kwargs:
+        kwargs["xi0"] = exo.state_from_output(kwargs.pop("d0"))
+    step("simulating the closed loop")
+    start = time.perf_counter()
+    resp = simulate(plant, exo, design, T, **kwargs)
+    sim_time = time.perf_counter() - start
+    step("simulating without compensation")
+    plain = simulate(plant, exo, design.without_compensation(), T, **kwargs)
+    step("drawing figures")
+    figures = {"fig1_states.png": plot_states(resp, units=units)}
+    for j in range(plant.ninputs):
+        figures[f"fig{j + 2}_d{j + 1}_estimate.png"] = plot_disturbance_estimate(resp, j)
+    figures["compensation_comparison.png"] = plot_compensation(resp, plain, units=units)
+    for name, fig in figures.items():
+        fig.savefig(out / name, dpi=120)
+    m = plant.ninputs
+    d = np.asarray(resp.outputs)[plant.nstates: plant.nstates + m]
+    d_hat = np.asarray(resp.outputs)[plant.nstates + m: plant.nstates + 2 * m]
+    return {
+        "simulation": {"T": T, "success": resp.success, "message": resp.message,
+                       "time_s": sim_time, "rtol": kwargs.get("rtol", 1e-6)},
+        "steady_state_error": {
+            "window_s": [max(0.0, T - 5.0), T],
+            "dobc": _steady_state(resp),
+            "without_compensation": _steady_state(plain),
+        },
+        "final_estimation_error": np.abs(d[:, -1] - d_hat[:, -1]).tolist(),
+        "figures": sorted(figures),
+    }
+
+
+# -- helpers ------------------------------------------------------------------------------------
+
+
+def _output_folder(path: str, force: bool) -> Path:
+    out = Path(path)
+    if out.exists() and not out.is_dir():
+        raise CLIError(f"--out {out} exists and is not a folder")
+    if out.is_dir() and any(out.iterdir()) and not force:
+        raise CLIError(f"--out {out} exists and is not empty; give --force to write into it")
+    out.mkdir(parents=True, exist_ok=True)
+    return out
+
+
+@contextmanager
+def _progress(total: int, quiet: bool):
+    """A progress display over the long steps: tqdm if installed, else plain lines on stderr."""
+    if quiet:
+        yield lambda label: None
+        return
+    try:
+        from tqdm import tqdm
+    except ImportError:
+        count = [0]
+
+        def step(label: str) -> None:
+            count[0] += 1
+            print(f"[{count[0]}/{total}] {label}", file=sys.stderr, flush=True)
+
+        yield step
+        return
+    bar = tqdm(total=total, file=sys.stderr, leave=False, bar_format="{l_bar}{bar}| {n}/{total}")
+    started = [False]
+
+    def advance(label: str) -> None:
+        if started[0]:
+            bar.update(1)
+        started[0] = True
+        bar.set_description(label)
+
+    try:
+        yield advance
+        bar.update(1)
+    finally:
+        bar.close()
+
+
+def _steady_state(resp) -> list[float]:
+    """max |x_i(t)| over the last 5 s of a response (the steady-state error of each state)."""
+    t = np.asarray(resp.time)
+    window = t >= max(t[0], t[-1] - 5.0)
+    states = [i for i, s in enumerate(resp.output_labels)
+              if not s.startswith(("d[", "d_hat[", "u["))]
+    x = np.asarray(resp.outputs)[states][:, window]
+    return np.abs(x).max(axis=1).tolist()
+
+
+def _certificate_summary(report) -> dict[str, Any]:
+    return {
+        "feasible": report.feasible,
+        "max_eig": report.max_eig,
+        "min_eig": report.positive,
+        "block_max_eig": report.block_max_eig,
+        "violated_blocks": report.violated_blocks,
+    }
+
+
+def _complex_list(values: np.ndarray) -> list[list[float]]:
+    return [[float(v.real), float(v.imag)] for v in np.sort_complex(values)]
+
+
+def _write_json(path: Path, report: dict[str, Any]) -> None:
+    path.write_text(json.dumps(report, indent=2, default=_json_default) + "\n")
+
+
+def _json_default(value: Any) -> Any:
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    if isinstance(value, np.generic):
+        return value.item()
+    return str(value)
+
+
+def _print_summary(report: dict[str, Any]) -> None:
+    rows = [
+        ("alpha", ", ".join(f"{a:g}" for a in report["alpha"])),
+        ("margin of (14)", f"{report['margin']:+.4f}  (numpy, largest eigenvalue)"),
+        ("certificate", "satisfies (14)" if report["certificate"]["feasible"] else "VIOLATES (14)"),
+        ("solver", f"{report['solver'].get('name')} {report['solver'].get('status')}, "
+                   f"{1e3 * report['design_time_s']:.1f} ms"),
+        ("K", np.array2string(np.array(report["K"]), precision=4, separator=", ")),
+        ("L", np.array2string(np.array(report["L"]), precision=4, separator=", ")),
+        ("eig(W + LBV)", ", ".join(f"{re:.3f}{im:+.3f}j" for re, im in
+                                   report["observer_eigenvalues"])),
+    ]
+    if "steady_state_error" in report:
+        sse = report["steady_state_error"]
+        lo, hi = sse["window_s"]
+        for key, label in (("dobc", "DOBC"), ("without_compensation", "u = Kx only"),
+                           ("paper_printed_gains", "paper's gains")):
+            if key in sse:
+                rows.append((f"max|x| on [{lo:g}, {hi:g}] s, {label}",
+                             ", ".join(f"{v:.2e}" for v in sse[key])))
+        rows.append(("simulation", f"{report['simulation']['message']} "
+                                   f"({1e3 * report['simulation']['time_s']:.0f} ms)"))
+    width = max(len(name) for name, _ in rows)
+    for name, value in rows:
+        lines = str(value).splitlines() or [""]
+        print(f"{name:<{width}}  {lines[0]}")
+        for line in lines[1:]:
+            print(f"{'':<{width}}  {line}")
+
+
+if __name__ == "__main__":  # pragma: no cover
+    raise SystemExit(main())

@@ -1,0 +1,292 @@
+"""The paper's closed loop, stepped by :func:`~dobc_control.dde.solve_dde`, as TimeResponseData.
+
+The loop joins plant (1) with its true delay tau(t) and uncertainty F(t), the exosystem (6), the
+observer (8) on the nominal matrices, and the control (11)-(13). Its state is
+z = [x, xi, sigma] (xi is dropped when the disturbance is given as a signal):
+
+.. math::
+
+    \\dot x &= (A + D F E_1) x + (A_d + D F E_2) x(t-\\tau) + B(u + d),\\\\
+    \\dot \\xi &= W \\xi, \\qquad d = V \\xi,\\\\
+    \\dot \\varsigma &= (W + LBV)(\\varsigma - Lx) + L(Ax + A_d x(t-\\tau) + Bu),\\\\
+    u &= K x - \\hat d, \\qquad \\hat d = V(\\varsigma - L x).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import control as ct
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from .dde import solve_dde
+from .design import ControllerObserver
+from .systems import ExosystemDisturbance, UncertainDelaySystem, as_matrix
+
+__all__ = ["ClosedLoop", "closed_loop", "simulate"]
+
+
+@dataclass(frozen=True)
+class ClosedLoop:
+    """The closed loop as z' = M0 z + M1 x(t - tau) + Dunc F(t) (E1 x + E2 x(t - tau)) + Bd d(t).
+
+    Attributes
+    ----------
+    M0 : ndarray, shape (N, N)
+        The nominal, undelayed part.
+    M1 : ndarray, shape (N, n)
+        The nominal delayed part (plant's Ad and the observer's L Ad).
+    n, m, q : int
+        Plant states, inputs and exosystem states.
+    exo_in_state : bool
+        Whether xi is part of z (False when d(t) is a given signal, which then enters
+        through ``Bd``).
+    """
+
+    M0: NDArray
+    M1: NDArray
+    Bd: NDArray
+    Dunc: NDArray
+    E1: NDArray
+    E2: NDArray
+    F: Callable[[float], ArrayLike] | None
+    K: NDArray
+    L: NDArray
+    V: NDArray
+    n: int
+    m: int
+    q: int
+    exo_in_state: bool
+    compensate: bool
+    state_labels: tuple[str, ...]
+
+    @property
+    def size(self) -> int:
+        """N, the closed loop's state dimension."""
+        return self.M0.shape[0]
+
+    def rhs(
+        self, disturbance: Callable[[float], NDArray] | None = None
+    ) -> Callable[[float, NDArray, NDArray], NDArray]:
+        """The right-hand side ``f(t, z, z_delayed)`` for :func:`solve_dde`."""
+        n, M0, M1 = self.n, self.M0, self.M1
+        F, DE1, E2, Dunc = self.F, None, self.E2, self.Dunc
+        if F is not None:
+            DE1 = self.E1
+
+        def f(t: float, z: NDArray, z_delayed: NDArray) -> NDArray:
+            x_delayed = z_delayed[:n]
+            dz = M0 @ z + M1 @ x_delayed
+            if F is not None:
+                dz[:n] += Dunc @ (np.asarray(F(t)) @ (DE1 @ z[:n] + E2 @ x_delayed))
+            if disturbance is not None:
+                dz += self.Bd @ np.asarray(disturbance(t), dtype=float)
+            return dz
+
+        return f
+
+    def signals(self, z: NDArray, d: NDArray | None = None) -> dict[str, NDArray]:
+        """x, d, d_hat, u along a trajectory z of shape (N, T) (d given when not in z)."""
+        n, q = self.n, self.q
+        x = z[:n]
+        sigma = z[-q:]
+        d_hat = self.V @ (sigma - self.L @ x)
+        if d is None:
+            d = self.V @ z[n : n + q]
+        u = self.K @ x - (d_hat if self.compensate else 0.0)
+        return {"x": x, "d": d, "d_hat": d_hat, "u": u}
+
+
+def closed_loop(
+    plant: UncertainDelaySystem,
+    exo: ExosystemDisturbance,
+    design: ControllerObserver,
+    *,
+    exo_in_state: bool = True,
+) -> ClosedLoop:
+    """Assemble the closed loop's matrices from the plant, the exosystem and a design."""
+    _check_models(plant, exo, design)
+    A, Ad, B = plant.A, plant.Ad, plant.B
+    W, V = exo.W, exo.V
+    K, L = design.K, design.L
+    n, m, q = A.shape[0], B.shape[1], W.shape[0]
+    c = 1.0 if design.compensate else 0.0
+    # u = K x - c V (sigma - L x) = Ku x - c V sigma
+    Ku = K + c * V @ L
+    Us = -c * V
+    error = W + L @ B @ V
+    # Rows of x, (xi), sigma; columns of x, (xi), sigma.
+    x_row = [A + B @ Ku, B @ V, B @ Us]
+    sigma_row = [-error @ L + L @ (A + B @ Ku), np.zeros((q, q)), error + L @ B @ Us]
+    xi_row = [np.zeros((q, n)), W, np.zeros((q, q))]
+    if exo_in_state:
+        M0 = np.block([x_row, xi_row, sigma_row])
+        M1 = np.vstack([Ad, np.zeros((q, n)), L @ Ad])
+        Bd = np.zeros((n + 2 * q, m))
+        labels = [*plant.state_labels, *(f"xi[{i}]" for i in range(q))]
+    else:
+        M0 = np.block([[x_row[0], x_row[2]], [sigma_row[0], sigma_row[2]]])
+        M1 = np.vstack([Ad, L @ Ad])
+        Bd = np.vstack([B, np.zeros((q, m))])
+        labels = list(plant.state_labels)
+    labels += [f"sigma[{i}]" for i in range(q)]
+    return ClosedLoop(
+        M0=M0, M1=M1, Bd=Bd, Dunc=plant.Dunc, E1=plant.E1, E2=plant.E2, F=plant.F,
+        K=K, L=L, V=V, n=n, m=m, q=q, exo_in_state=exo_in_state,
+        compensate=design.compensate, state_labels=tuple(labels),
+    )
+
+
+def simulate(
+    plant: UncertainDelaySystem,
+    exo: ExosystemDisturbance,
+    design: ControllerObserver,
+    T: float = 20.0,
+    *,
+    x0: ArrayLike,
+    xi0: ArrayLike | None = None,
+    dhat0: ArrayLike | None = None,
+    xi_hat0: ArrayLike | None = None,
+    history: Callable[[float], ArrayLike] | ArrayLike | None = None,
+    disturbance: Callable[[float], ArrayLike] | None = None,
+    t_eval: ArrayLike | None = None,
+    rtol: float = 1e-6,
+    atol: float = 1e-9,
+) -> ct.TimeResponseData:
+    r"""Simulate the closed loop with the plant's true delay ``plant.tau`` and uncertainty ``plant.F``.
+
+    Parameters
+    ----------
+    plant : UncertainDelaySystem
+        The plant (1)-(4), with the true tau(t) and F(t) it carries.
+    exo : ExosystemDisturbance
+        The exosystem (6) the observer (8) is built on.
+    design : ControllerObserver
+        Gains K, L (from :func:`dobc_design` or :meth:`ControllerObserver.from_gains`);
+        ``design.compensate`` decides between u = K x - d_hat and u = K x.
+    T : float
+        Horizon in seconds; the run covers [0, T].
+    x0 : array_like, shape (n,)
+        Initial plant state.
+    xi0 : array_like, shape (q,), optional
+        Initial exosystem state; required unless `disturbance` is given.
+    dhat0 : array_like, shape (m,), optional
+        Initial disturbance estimate, lifted to :math:`\hat\xi_0 = V^+ \hat d_0` (least norm).
+    xi_hat0 : array_like, shape (q,), optional
+        Initial exosystem estimate (instead of `dhat0`); default zero. The observer's state
+        starts at :math:`\varsigma_0 = \hat\xi_0 + L x_0` (8).
+    history : callable or array_like, optional
+        x(t) on [-tau_max, 0]; default the constant x0.
+    disturbance : callable, optional
+        A signal d(t) of shape (m,) used instead of the exosystem (for instance one the
+        observer's model does not match).
+    t_eval : array_like, optional
+        Output times in [0, T]; default 100 points per second.
+    rtol, atol : float
+        Tolerances of the DDE stepper.
+
+    Returns
+    -------
+    control.TimeResponseData
+        Outputs ``x[i]`` (or the plant's state names), ``d[j]``, ``d_hat[j]``, ``u[j]``; states
+        the whole closed loop. ``resp.success`` and ``resp.message`` report the stepper's verdict
+        (False, with the time, if the loop blew up).
+    """
+    T = float(T)
+    if not (np.isfinite(T) and T > 0):
+        raise ValueError(f"T must be a positive horizon in seconds; got {T!r}")
+    loop = closed_loop(plant, exo, design, exo_in_state=disturbance is None)
+    n, m, q = loop.n, loop.m, loop.q
+    x0 = as_matrix(x0, "x0", (n, 1)).ravel()
+    if disturbance is None:
+        if xi0 is None:
+            raise ValueError("xi0 is required (the exosystem's initial state), or give disturbance")
+        xi0 = as_matrix(xi0, "xi0", (q, 1)).ravel()
+    elif not callable(disturbance):
+        raise ValueError("disturbance must be a callable d(t) returning shape (m,)")
+    elif xi0 is not None:
+        raise ValueError("give either xi0 (exosystem) or disturbance (a signal), not both")
+    if dhat0 is not None and xi_hat0 is not None:
+        raise ValueError("give either dhat0 or xi_hat0, not both")
+    if dhat0 is not None:
+        xi_hat = np.linalg.pinv(exo.V) @ as_matrix(dhat0, "dhat0", (m, 1)).ravel()
+    elif xi_hat0 is not None:
+        xi_hat = as_matrix(xi_hat0, "xi_hat0", (q, 1)).ravel()
+    else:
+        xi_hat = np.zeros(q)
+    sigma0 = xi_hat + design.L @ x0
+    tail = np.concatenate([xi0, sigma0]) if disturbance is None else sigma0
+    past = _history(history, x0, tail)
+    if t_eval is None:
+        t_eval = np.linspace(0.0, T, int(round(100 * T)) + 1)
+    d_signal = None
+    if disturbance is not None:
+        d_signal = _checked_signal(disturbance, m)
+    sol = solve_dde(
+        loop.rhs(d_signal), (0.0, T), past, plant.tau, rtol=rtol, atol=atol, t_eval=t_eval,
+        **({"tau_max": plant.tau_max} if callable(plant.tau) else {}),
+    )
+    return _response(loop, sol, d_signal, plant, design)
+
+
+def _check_models(plant, exo, design) -> None:
+    if not isinstance(plant, UncertainDelaySystem):
+        raise ValueError(f"plant must be an UncertainDelaySystem; got {type(plant).__name__}")
+    if not isinstance(exo, ExosystemDisturbance):
+        raise ValueError(f"exo must be an ExosystemDisturbance; got {type(exo).__name__}")
+    if not isinstance(design, ControllerObserver):
+        raise ValueError(f"design must be a ControllerObserver; got {type(design).__name__}")
+    n, m, q = plant.nstates, plant.ninputs, exo.nstates
+    if design.K.shape != (m, n) or design.L.shape != (q, n):
+        raise ValueError(
+            f"design does not fit the models: K is {design.K.shape} (expected {(m, n)}), "
+            f"L is {design.L.shape} (expected {(q, n)})"
+        )
+
+
+def _history(history, x0: NDArray, tail: NDArray):
+    """The closed loop's past: x from `history` (default x0); the rest only matters at t = 0."""
+    if history is None:
+        return np.concatenate([x0, tail])
+    if callable(history):
+        n = x0.size
+        probe = np.asarray(history(0.0), dtype=float)
+        if probe.shape != (n,):
+            raise ValueError(f"history(t) must return shape ({n},); got {probe.shape}")
+
+        def past(t: float) -> NDArray:
+            return np.concatenate([np.asarray(history(t), dtype=float), tail])
+
+        return past
+    return np.concatenate([as_matrix(history, "history", (x0.size, 1)).ravel(), tail])
+
+
+def _checked_signal(disturbance, m: int):
+    probe = np.asarray(disturbance(0.0), dtype=float)
+    if probe.shape not in ((m,), (m, 1)) or not np.all(np.isfinite(probe)):
+        raise ValueError(f"disturbance(t) must return {m} finite numbers; got {probe!r}")
+    return lambda t: np.asarray(disturbance(t), dtype=float).reshape(m)
+
+
+def _response(loop: ClosedLoop, sol, d_signal, plant, design) -> ct.TimeResponseData:
+    t = np.asarray(sol.t)
+    z = np.asarray(sol.y).reshape(loop.size, t.size)
+    d = None if d_signal is None else np.column_stack([d_signal(ti) for ti in t]).reshape(
+        loop.m, t.size)
+    s = loop.signals(z, d)
+    outputs = np.vstack([s["x"], s["d"], s["d_hat"], s["u"]])
+    m = loop.m
+    labels = (
+        list(plant.state_labels)
+        + [f"d[{j}]" for j in range(m)]
+        + [f"d_hat[{j}]" for j in range(m)]
+        + [f"u[{j}]" for j in range(m)]
+    )
+    title = "DOBC closed loop" + ("" if design.compensate else " without compensation")
+    return ct.TimeResponseData(
+        t, outputs, z, inputs=None, issiso=False, output_labels=labels,
+        state_labels=list(loop.state_labels), title=title, sysname=plant.name,
+        success=bool(sol.success), message=str(sol.message),
+    )

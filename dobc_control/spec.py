@@ -1,0 +1,344 @@
+"""Spec files: a user's plant, exosystem, design and simulation in TOML.
+
+Keys are named as the Python keywords are. The delay profile and the uncertainty realisation are
+chosen from a closed set of forms with parameters; no text from the file is ever evaluated.
+
+Format (every table but ``[plant]`` and ``[exosystem]`` is optional)::
+
+    [plant]
+    A = [[1, 0], [0, -1]]          # n x n
+    B = [[1], [1]]                 # n x m
+    Ad = [[0.1, 0], [0, 0.1]]      # default zero
+    Dunc = [[1, 0], [0, 1]]        # with E1 and/or E2, default no uncertainty
+    E1 = [[0.1, 0], [0, 0.1]]
+    E2 = [[0.1, 0], [0, 0.1]]
+    tau_max = 1.0
+    tau_rate = 0.5
+    states = ["x1", "x2"]          # optional names
+
+    [exosystem]                    # either W and V ...
+    W = [[0, 1.5], [-1.5, 0]]
+    V = [[1, 0]]
+    # ... or kind = "constant" | "harmonic" | "harmonics", with omega / omegas,
+    # outputs (default: the plant's inputs) and constant = true|false (harmonics only)
+
+    [design]
+    alpha = [1, 1, 1, 1]           # or "search"
+    observer_decay = 0.0
+    solver = "clarabel"
+    bound = 1e4
+
+    [simulation]
+    T = 20.0
+    x0 = [0.1, 0.0]
+    xi0 = [0.1, 0.0]               # or d0 = [...] (lifted by least norm)
+    dhat0 = [0.0]                  # or xi_hat0 = [...]
+    rtol = 1e-6
+    delay = { kind = "sinusoid", mean = 0.5, amplitude = 0.5, omega = 1.0 }   # or "constant", value
+    uncertainty = { kind = "diagonal", amplitudes = [0.5, 0.5], omegas = [1, 1], phases = [0, 1.57] }
+    # or { kind = "zero" } or { kind = "constant", F = [[...]] }
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .profiles import ConstantUncertainty, SinusoidalDelay, diagonal_from_sequences
+from .systems import ExosystemDisturbance, UncertainDelaySystem
+
+try:
+    import tomllib
+except ModuleNotFoundError:  # Python 3.10
+    import tomli as tomllib  # type: ignore[no-redef]
+
+__all__ = ["Spec", "SpecError", "load_spec", "parse_spec"]
+
+
+class SpecError(ValueError):
+    """A spec file that cannot be read, naming the field at fault."""
+
+
+@dataclass
+class Spec:
+    """A parsed spec: the two models, the design keywords and the simulation keywords."""
+
+    plant: UncertainDelaySystem
+    exo: ExosystemDisturbance
+    design: dict[str, Any] = field(default_factory=dict)
+    simulation: dict[str, Any] | None = None
+
+
+_PLANT_KEYS = {"A", "B", "Ad", "Dunc", "E1", "E2", "tau_max", "tau_rate", "states", "inputs",
+               "name"}
+_DESIGN_KEYS = {"alpha", "observer_decay", "solver", "bound"}
+_SIM_KEYS = {"T", "x0", "xi0", "d0", "dhat0", "xi_hat0", "rtol", "atol", "delay", "uncertainty"}
+
+
+def load_spec(path: str | Path) -> Spec:
+    """Read and check a spec file (see the module docstring for the format)."""
+    path = Path(path)
+    try:
+        text = path.read_text()
+    except OSError as exc:
+        raise SpecError(f"spec: cannot read {path}: {exc.strerror or exc}") from exc
+    try:
+        document = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise SpecError(f"spec: {path} is not valid TOML: {exc}") from exc
+    return parse_spec(document)
+
+
+def parse_spec(document: dict[str, Any]) -> Spec:
+    """Build the models and keywords of a spec from its parsed TOML tables."""
+    _known(document, {"plant", "exosystem", "design", "simulation"}, "")
+    plant_table = _table(document, "plant", required=True)
+    _known(plant_table, _PLANT_KEYS, "plant")
+    sim_table = _table(document, "simulation")
+    if sim_table is not None:
+        _known(sim_table, _SIM_KEYS, "simulation")
+    plant_kwargs = _plant_kwargs(plant_table)
+    if sim_table is not None:
+        if "delay" in sim_table:
+            plant_kwargs["tau"] = _delay(sim_table["delay"])
+        if "uncertainty" in sim_table:
+            plant_kwargs["F"] = _uncertainty(sim_table["uncertainty"])
+    A = _matrix(plant_table, "A", "plant", required=True)
+    B = _matrix(plant_table, "B", "plant", required=True)
+    plant = _build("plant", lambda: UncertainDelaySystem(A, B, **plant_kwargs))
+    exo = _exosystem(_table(document, "exosystem", required=True), plant.ninputs)
+    design_table = _table(document, "design") or {}
+    _known(design_table, _DESIGN_KEYS, "design")
+    design = _design_kwargs(design_table)
+    simulation = None if sim_table is None else _simulation_kwargs(sim_table)
+    return Spec(plant=plant, exo=exo, design=design, simulation=simulation)
+
+
+# -- tables -------------------------------------------------------------------------------------
+
+
+def _table(document: dict, key: str, *, required: bool = False) -> dict | None:
+    if key not in document:
+        if required:
+            raise SpecError(f"spec: missing table [{key}]")
+        return None
+    value = document[key]
+    if not isinstance(value, dict):
+        raise SpecError(f"spec: [{key}] must be a table")
+    return value
+
+
+def _known(table: dict, keys: set[str], where: str) -> None:
+    unknown = sorted(set(table) - keys)
+    if unknown:
+        prefix = f"{where}." if where else ""
+        raise SpecError(
+            f"spec: unknown field {prefix}{unknown[0]} (expected one of {', '.join(sorted(keys))})"
+        )
+
+
+def _matrix(table: dict, key: str, where: str, *, required: bool = False) -> np.ndarray | None:
+    if key not in table:
+        if required:
+            raise SpecError(f"spec: missing field {where}.{key}")
+        return None
+    value = table[key]
+    rows = value if isinstance(value, list) else None
+    if rows is None or not rows:
+        raise SpecError(f"spec: {where}.{key} must be a non-empty matrix (a list of rows)")
+    if not all(isinstance(row, list) for row in rows):
+        rows = [rows]  # a single row written flat
+    widths = {len(row) for row in rows}
+    if len(widths) != 1:
+        raise SpecError(f"spec: {where}.{key} is ragged (rows of lengths {sorted(widths)})")
+    for row in rows:
+        for entry in row:
+            if isinstance(entry, bool) or not isinstance(entry, int | float):
+                raise SpecError(f"spec: {where}.{key} must hold numbers only; found {entry!r}")
+    return np.array(rows, dtype=float)
+
+
+def _vector(table: dict, key: str, where: str) -> np.ndarray | None:
+    if key not in table:
+        return None
+    value = table[key]
+    if not isinstance(value, list) or not all(
+        isinstance(v, int | float) and not isinstance(v, bool) for v in value
+    ):
+        raise SpecError(f"spec: {where}.{key} must be a list of numbers")
+    return np.array(value, dtype=float)
+
+
+def _number(table: dict, key: str, where: str) -> float | None:
+    if key not in table:
+        return None
+    value = table[key]
+    if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
+        raise SpecError(f"spec: {where}.{key} must be a finite number; got {value!r}")
+    return float(value)
+
+
+def _names(table: dict, key: str, where: str) -> list[str] | None:
+    if key not in table:
+        return None
+    value = table[key]
+    if not isinstance(value, list) or not all(isinstance(v, str) for v in value):
+        raise SpecError(f"spec: {where}.{key} must be a list of strings")
+    return value
+
+
+def _build(where: str, make):
+    try:
+        return make()
+    except ValueError as exc:
+        raise SpecError(f"spec: [{where}] {exc}") from exc
+
+
+def _plant_kwargs(table: dict) -> dict[str, Any]:
+    kwargs: dict[str, Any] = {}
+    for key in ("Ad", "Dunc", "E1", "E2"):
+        value = _matrix(table, key, "plant")
+        if value is not None:
+            kwargs[key] = value
+    for key in ("tau_max", "tau_rate"):
+        value = _number(table, key, "plant")
+        if value is not None:
+            kwargs[key] = value
+    for key in ("states", "inputs"):
+        value = _names(table, key, "plant")
+        if value is not None:
+            kwargs[key] = value
+    if "name" in table:
+        if not isinstance(table["name"], str):
+            raise SpecError("spec: plant.name must be a string")
+        kwargs["name"] = table["name"]
+    return kwargs
+
+
+def _exosystem(table: dict, inputs: int) -> ExosystemDisturbance:
+    keys = {"W", "V", "kind", "omega", "omegas", "outputs", "constant"}
+    _known(table, keys, "exosystem")
+    if "kind" not in table:
+        W = _matrix(table, "W", "exosystem", required=True)
+        V = _matrix(table, "V", "exosystem", required=True)
+        return _build("exosystem", lambda: ExosystemDisturbance(W, V))
+    kind = table["kind"]
+    outputs = int(_number(table, "outputs", "exosystem") or inputs)
+    if kind == "constant":
+        return _build("exosystem", lambda: ExosystemDisturbance.constant(outputs))
+    if kind == "harmonic":
+        omega = _number(table, "omega", "exosystem")
+        if omega is None:
+            raise SpecError("spec: missing field exosystem.omega (for kind = 'harmonic')")
+        return _build("exosystem", lambda: ExosystemDisturbance.harmonic(omega, outputs))
+    if kind == "harmonics":
+        omegas = _vector(table, "omegas", "exosystem")
+        if omegas is None:
+            raise SpecError("spec: missing field exosystem.omegas (for kind = 'harmonics')")
+        constant = bool(table.get("constant", False))
+        return _build("exosystem", lambda: ExosystemDisturbance.harmonics(
+            omegas, outputs, constant=constant))
+    raise SpecError(
+        f"spec: exosystem.kind must be 'constant', 'harmonic' or 'harmonics'; got {kind!r}"
+    )
+
+
+def _design_kwargs(table: dict) -> dict[str, Any]:
+    kwargs: dict[str, Any] = {}
+    if "alpha" in table:
+        alpha = table["alpha"]
+        if alpha == "search":
+            kwargs["alpha"] = "search"
+        else:
+            values = _vector(table, "alpha", "design")
+            if values is None or values.size != 4 or np.any(values <= 0):
+                raise SpecError("spec: design.alpha must be four positive numbers or 'search'")
+            kwargs["alpha"] = tuple(values)
+    for key in ("observer_decay", "bound"):
+        value = _number(table, key, "design")
+        if value is not None:
+            kwargs[key] = value
+    if "solver" in table:
+        if not isinstance(table["solver"], str):
+            raise SpecError("spec: design.solver must be a string")
+        kwargs["solver"] = table["solver"]
+    return kwargs
+
+
+def _delay(table: Any):
+    if not isinstance(table, dict):
+        raise SpecError("spec: simulation.delay must be a table with a kind")
+    kind = table.get("kind")
+    where = "simulation.delay"
+    if kind == "constant":
+        _known(table, {"kind", "value"}, where)
+        value = _number(table, "value", where)
+        if value is None:
+            raise SpecError(f"spec: missing field {where}.value")
+        return value
+    if kind == "sinusoid":
+        _known(table, {"kind", "mean", "amplitude", "omega", "phase"}, where)
+        args = {k: _number(table, k, where) for k in ("mean", "amplitude", "omega", "phase")}
+        if args["mean"] is None:
+            raise SpecError(f"spec: missing field {where}.mean")
+        return _build("simulation.delay", lambda: SinusoidalDelay(
+            **{k: v for k, v in args.items() if v is not None}))
+    raise SpecError(f"spec: {where}.kind must be 'constant' or 'sinusoid'; got {kind!r}")
+
+
+def _uncertainty(table: Any):
+    if not isinstance(table, dict):
+        raise SpecError("spec: simulation.uncertainty must be a table with a kind")
+    kind = table.get("kind")
+    where = "simulation.uncertainty"
+    if kind == "zero":
+        _known(table, {"kind"}, where)
+        return None
+    if kind == "constant":
+        _known(table, {"kind", "F"}, where)
+        F = _matrix(table, "F", where, required=True)
+        return _build(where, lambda: ConstantUncertainty(F))
+    if kind == "diagonal":
+        _known(table, {"kind", "amplitudes", "omegas", "phases", "shape"}, where)
+        amplitudes = _vector(table, "amplitudes", where)
+        if amplitudes is None:
+            raise SpecError(f"spec: missing field {where}.amplitudes")
+        omegas, phases = _vector(table, "omegas", where), _vector(table, "phases", where)
+        shape = _vector(table, "shape", where)
+        return _build(where, lambda: diagonal_from_sequences(
+            amplitudes, None if omegas is None else list(omegas),
+            None if phases is None else list(phases), shape))
+    raise SpecError(f"spec: {where}.kind must be 'zero', 'constant' or 'diagonal'; got {kind!r}")
+
+
+def _simulation_kwargs(table: dict) -> dict[str, Any]:
+    where = "simulation"
+    kwargs: dict[str, Any] = {}
+    T = _number(table, "T", where)
+    if T is not None:
+        if T <= 0:
+            raise SpecError(f"spec: simulation.T must be positive; got {T:g}")
+        kwargs["T"] = T
+    x0 = _vector(table, "x0", where)
+    if x0 is None:
+        raise SpecError("spec: missing field simulation.x0")
+    kwargs["x0"] = x0
+    for key in ("xi0", "d0", "dhat0", "xi_hat0"):
+        value = _vector(table, key, where)
+        if value is not None:
+            kwargs[key] = value
+    if "xi0" in kwargs and "d0" in kwargs:
+        raise SpecError("spec: give simulation.xi0 or simulation.d0, not both")
+    if "xi0" not in kwargs and "d0" not in kwargs:
+        raise SpecError("spec: missing field simulation.xi0 (or simulation.d0)")
+    for key in ("rtol", "atol"):
+        value = _number(table, key, where)
+        if value is not None:
+            if value <= 0:
+                raise SpecError(f"spec: simulation.{key} must be positive; got {value:g}")
+            kwargs[key] = value
+    return kwargs
