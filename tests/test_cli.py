@@ -1,0 +1,135 @@
+"""The dobc-control command: the demo end to end, spec files, and one-line errors."""
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from dobc_control.cli import main
+from dobc_control.examples import fighter
+from dobc_control.spec import SpecError, load_spec
+
+ROOT = Path(__file__).resolve().parents[1]
+FIGHTER_TOML = ROOT / "examples" / "fighter.toml"
+
+
+def _one_line_error(capsys, pattern):
+    err = capsys.readouterr().err.strip()
+    assert err.count("\n") == 0, err
+    assert err.startswith("dobc-control: error:")
+    assert "Traceback" not in err
+    assert pattern in err, err
+    return err
+
+
+@pytest.fixture(scope="module")
+def demo_report(tmp_path_factory):
+    out = tmp_path_factory.mktemp("demo")
+    assert main(["demo", "--out", str(out), "--force", "--quiet"]) == 0
+    return out, json.loads((out / "report.json").read_text())
+
+
+def test_demo_writes_the_papers_figures_and_report(demo_report):
+    out, report = demo_report
+    for name in ("fig1_states.png", "fig2_d1_estimate.png", "fig3_d2_estimate.png",
+                 "compensation_comparison.png"):
+        assert (out / name).stat().st_size > 10_000
+    assert report["certificate"]["feasible"] and report["margin"] < 0
+    printed = report["paper_printed_certificate"]
+    assert not printed["feasible"]
+    assert printed["max_eig"] == pytest.approx(4.948, abs=1e-3)
+    assert printed["violated_blocks"] == ["Lambda22"]
+    assert np.array(report["K"]).shape == (2, 3) and np.array(report["L"]).shape == (3, 3)
+
+
+def test_demo_shows_the_compensation_removes_the_steady_state_error(demo_report):
+    _, report = demo_report
+    sse = report["steady_state_error"]
+    assert max(sse["dobc"]) < 1e-6
+    assert max(sse["paper_printed_gains"]) < 1e-6
+    # With u = K x only, the harmonic disturbance leaves a persistent error.
+    assert max(sse["without_compensation"]) > 1e-3
+    assert max(report["final_estimation_error"]) < 1e-6
+
+
+def test_demo_refuses_a_non_empty_folder(tmp_path, capsys):
+    (tmp_path / "keep.txt").write_text("mine")
+    assert main(["demo", "--out", str(tmp_path), "--quiet"]) == 2
+    _one_line_error(capsys, "is not empty; give --force")
+    assert (tmp_path / "keep.txt").read_text() == "mine"
+
+
+def test_fighter_toml_is_the_papers_example():
+    spec = load_spec(FIGHTER_TOML)
+    plant = fighter.plant()
+    for key in ("A", "B", "Ad", "Dunc", "E1", "E2"):
+        np.testing.assert_array_equal(getattr(spec.plant, key), getattr(plant, key))
+    np.testing.assert_array_equal(spec.exo.W, fighter.W)
+    np.testing.assert_array_equal(spec.exo.V, fighter.V)
+    for t in (0.0, 0.3, 2.0):
+        assert spec.plant.delay(t) == pytest.approx(plant.delay(t))
+        np.testing.assert_allclose(spec.plant.F(t), plant.F(t), atol=1e-15)
+    assert spec.simulation["T"] == 20.0
+    np.testing.assert_allclose(spec.exo.state_from_output(spec.simulation["d0"]), fighter.XI0)
+
+
+def test_design_command_on_the_shipped_spec(tmp_path, capsys):
+    assert main(["design", str(FIGHTER_TOML), "--out", str(tmp_path / "r"), "--quiet"]) == 0
+    report = json.loads((tmp_path / "r" / "report.json").read_text())
+    assert report["certificate"]["feasible"]
+    assert max(report["steady_state_error"]["dobc"]) < 1e-6
+    assert "margin of (14)" in capsys.readouterr().out
+
+
+BASE = """
+[plant]
+A = [[-1, 0], [0, -2]]
+B = [[1], [1]]
+tau_max = 1.0
+tau_rate = 0.5
+[exosystem]
+kind = "constant"
+"""
+
+
+@pytest.mark.parametrize(
+    ("text", "pattern"),
+    [
+        ("[plant\nA = 1", "is not valid TOML"),
+        (BASE.replace("A = [[-1, 0], [0, -2]]", "A = [[-1, 0], [0]]"), "plant.A is ragged"),
+        (BASE.replace("A = [[-1, 0], [0, -2]]", 'A = [[-1, "a"], [0, -2]]'),
+         "plant.A must hold numbers only"),
+        (BASE.replace("B = [[1], [1]]\n", ""), "missing field plant.B"),
+        (BASE.replace("tau_rate = 0.5", "tau_rate = 1.0"), "tau_rate must satisfy"),
+        (BASE.replace('kind = "constant"', 'kind = "chirp"'), "exosystem.kind must be"),
+        (BASE + "[design]\nalpha = [1, 1]\n", "design.alpha must be four positive"),
+        (BASE + "[design]\ncolour = 1\n", "unknown field design.colour"),
+        (BASE + "[simulation]\nT = 5\n", "missing field simulation.x0"),
+        (BASE + "[simulation]\nx0 = [0, 0]\nxi0 = [0]\n"
+         "delay = { kind = \"exec\", code = \"1\" }\n", "simulation.delay.kind must be"),
+        (BASE.replace("[exosystem]\nkind = \"constant\"\n", ""), "missing table [exosystem]"),
+    ],
+)
+def test_bad_specs_give_one_line_and_status_2(tmp_path, capsys, text, pattern):
+    spec = tmp_path / "spec.toml"
+    spec.write_text(text)
+    assert main(["design", str(spec), "--out", str(tmp_path / "out"), "--quiet"]) == 2
+    _one_line_error(capsys, pattern)
+    assert not (tmp_path / "out").exists()
+
+
+def test_infeasible_spec_is_reported_not_raised(tmp_path, capsys):
+    text = BASE.replace("A = [[-1, 0], [0, -2]]", "A = [[1, 0], [0, -2]]").replace(
+        "B = [[1], [1]]", "B = [[0], [1]]")
+    spec = tmp_path / "spec.toml"
+    spec.write_text(text)
+    assert main(["design", str(spec), "--out", str(tmp_path / "out"), "--quiet"]) == 2
+    _one_line_error(capsys, "LMI (14) is infeasible")
+
+
+def test_missing_spec_file(tmp_path, capsys):
+    assert main(["design", str(tmp_path / "nope.toml"), "--quiet"]) == 2
+    _one_line_error(capsys, "cannot read")
+    with pytest.raises(SpecError, match="cannot read"):
+        load_spec(tmp_path / "nope.toml")
