@@ -48,9 +48,33 @@ def sort_roots(r: np.ndarray) -> np.ndarray:
 
 
 def lambert_roots(a: float, b: float, tau: float, branches: int = 40) -> np.ndarray:
-    """Roots of s - a - b e^{-s tau} = 0 from the branches of the Lambert W function."""
-    w = np.array([lambertw(b * tau * math.exp(-a * tau), m) for m in range(-branches, branches)])
-    return sort_roots(a + w / tau)
+    """Roots of s - a - b e^{-s tau} = 0 from the branches of the Lambert W function.
+
+    s = a + W_m(x) / tau with x = b tau e^{-a tau}.  When x would overflow (a fast mode,
+    a tau << 0) the branches are computed from log x instead: W_m(x) solves
+    w + log w = log x + 2 pi j m, by Newton's method from the asymptotic series.
+    """
+    if -a * tau < 300.0:
+        x = b * tau * math.exp(-a * tau)
+        w = np.array([lambertw(x, m) for m in range(-branches, branches)])
+    else:
+        log_x = complex(np.log(complex(b * tau))) - a * tau
+        w = []
+        for m in range(-branches, branches):
+            L = log_x + 2j * math.pi * m
+            wm = L - np.log(L)
+            for _ in range(50):
+                step = (wm + np.log(wm) - L) / (1.0 + 1.0 / wm)
+                wm -= step
+                if abs(step) < 1e-15 * abs(wm):
+                    break
+            w.append(wm)
+        w = np.array(w)
+    r = a + w / tau
+    # Exact conjugate symmetry, so that ties in the real part are broken as documented.
+    r = np.where(np.abs(r.imag) <= 1e-13 * (1.0 + np.abs(r)), r.real + 0j, r)
+    upper = r[r.imag >= 0.0]
+    return sort_roots(np.concatenate([upper, np.conj(upper[upper.imag > 0.0])]))
 
 
 def char_det(A: np.ndarray, Ad: np.ndarray, tau: float, s: np.ndarray) -> np.ndarray:
@@ -324,6 +348,20 @@ def test_multiple_roots_are_repeated():
     np.testing.assert_allclose(
         rightmost_roots(J, -0.5 * np.eye(2), 1.0, k=6), np.repeat(ref, 2)[:6], atol=1e-10
     )
+
+
+@pytest.mark.parametrize("tau", [0.05, 0.5, 2.0])
+def test_stiff_decoupled_system_matches_lambert_w(tau):
+    """Fast, well-damped modes (as in an observer) next to slow ones, rotated to be full."""
+    a = np.array([-1.0, -0.3, -40.0, -300.0, -1000.0])
+    b = np.array([-0.5, -0.6, 3.0, 2.0, 5.0])
+    Q, _ = np.linalg.qr(np.random.default_rng(2).standard_normal((5, 5)))
+    A, Ad = Q @ np.diag(a) @ Q.T, Q @ np.diag(b) @ Q.T
+    ref = sort_roots(
+        np.concatenate([lambert_roots(ai, bi, tau) for ai, bi in zip(a, b, strict=False)])
+    )
+    roots = rightmost_roots(A, Ad, tau, k=8)
+    np.testing.assert_allclose(roots, ref[:8], rtol=1e-10, atol=1e-10)
 
 
 def test_delay_free_systems():
