@@ -1,0 +1,717 @@
+"""Solve PICOS conic problems with the Clarabel interior-point solver.
+
+PICOS 2.6 ships no Clarabel interface, so this module translates a
+:class:`picos.Problem` into Clarabel's standard form
+
+.. math::
+
+    \\min_x \\tfrac12 x^\\top P x + q^\\top x
+    \\quad\\text{s.t.}\\quad A x + s = b,\\; s \\in \\mathcal{K},
+
+solves it and writes the primal solution back into the PICOS variables.  The
+module knows nothing about control; it only understands PICOS expressions.
+
+Supported problems have a linear (affine) objective -- minimise, maximise or
+find -- real continuous variables (plain, symmetric, skew-symmetric, triangular,
+optionally with PICOS bounds) and constraints of these kinds:
+
+============================  ==========================================
+PICOS constraint              Clarabel cone
+============================  ==========================================
+``AffineConstraint`` (``==``)  ``ZeroConeT``
+``AffineConstraint`` (<=, >=)  ``NonnegativeConeT`` (elementwise)
+``AbsoluteValueConstraint``    ``NonnegativeConeT`` (two rows)
+``LMIConstraint`` (>>, <<)     ``PSDTriangleConeT``
+``SOCConstraint``              ``SecondOrderConeT``
+``RSOCConstraint``             ``SecondOrderConeT`` (rotated to standard)
+``SquaredNormConstraint``      ``SecondOrderConeT`` (as a rotated cone)
+``DummyConstraint``            none (only declares a variable)
+============================  ==========================================
+
+Anything else is refused with a :class:`TypeError`.
+
+The data are assembled without PICOS expression algebra: every expression is
+mapped once to a sparse matrix over its own variables
+(:meth:`~picos.expressions.AffineExpression.sparse_matrix_form`), converted to
+NumPy through the CVXOPT buffers, shifted to global columns and collected as
+COO triplets; a single COO-to-CSC conversion at the end builds ``A``.  LMIs are
+vectorised by index arithmetic on those triplets (no ``svec`` expression and no
+dense intermediate).
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+import time
+from collections.abc import Iterator, Mapping
+from dataclasses import dataclass, field
+from typing import Any
+
+import clarabel
+import numpy as np
+import picos
+import scipy.sparse as sp
+from picos import constraints as pcons
+from picos.expressions import AffineExpression
+
+__all__ = [
+    "SUPPORTED_CONSTRAINTS",
+    "ClarabelData",
+    "ClarabelResult",
+    "problem_to_clarabel",
+    "solve_with_clarabel",
+]
+
+#: Constraint classes the bridge translates.  Dispatch is on the exact class so
+#: that subclasses with other semantics (e.g. ``ComplexLMIConstraint``) are refused.
+SUPPORTED_CONSTRAINTS: tuple[type, ...] = (
+    pcons.AffineConstraint,
+    pcons.AbsoluteValueConstraint,
+    pcons.LMIConstraint,
+    pcons.SOCConstraint,
+    pcons.RSOCConstraint,
+    pcons.SquaredNormConstraint,
+    pcons.DummyConstraint,
+)
+
+#: Variable classes whose internal vector is real and continuous.
+_REAL_VARIABLE_TYPES: tuple[type, ...] = (
+    picos.RealVariable,
+    picos.SymmetricVariable,
+    picos.SkewSymmetricVariable,
+    picos.LowerTriangularVariable,
+    picos.UpperTriangularVariable,
+)
+
+# Cone groups in the order their rows appear in ``A``; equalities first because
+# that is the layout Clarabel's presolve and the KKT ordering expect most often.
+_ZERO, _NONNEG, _SOC, _PSD = "zero", "nonneg", "soc", "psd"
+_GROUP_ORDER = (_ZERO, _NONNEG, _SOC, _PSD)
+
+_SQRT2 = math.sqrt(2.0)
+
+
+# ----------------------------------------------------------------------------
+# Data containers
+# ----------------------------------------------------------------------------
+
+
+@dataclass(frozen=True, eq=False)
+class ConstraintRows:
+    """Where a PICOS constraint lives in the Clarabel data.
+
+    Attributes
+    ----------
+    start, stop : int
+        Row range ``A[start:stop]`` of the constraint.
+    cone : str
+        One of ``"zero"``, ``"nonneg"``, ``"soc"`` or ``"psd"``.
+    kind : str
+        Name of the PICOS constraint class.
+    shape : tuple of int
+        Shape of the constrained PICOS expression (for reshaping duals).
+    """
+
+    start: int
+    stop: int
+    cone: str
+    kind: str
+    shape: tuple[int, int]
+
+
+@dataclass(frozen=True, eq=False)
+class ClarabelData:
+    """Clarabel problem data built from a PICOS problem.
+
+    Iterating yields ``(P, q, A, b, cones, var_offsets)`` so the object can be
+    unpacked like a tuple.
+
+    Attributes
+    ----------
+    P : scipy.sparse.csc_matrix
+        Quadratic cost (always the ``n x n`` zero matrix: objectives are linear).
+    q : numpy.ndarray
+        Linear cost, already negated for maximisation problems.
+    A : scipy.sparse.csc_matrix
+        Constraint matrix of shape ``(m, n)``.
+    b : numpy.ndarray
+        Constraint right-hand side of length ``m``.
+    cones : list
+        Clarabel cone objects whose dimensions add up to ``m``.
+    var_offsets : dict
+        Maps every PICOS variable to the first column of its internal
+        (vectorised) representation in ``x``; it occupies ``variable.dim``
+        columns.
+    objective_offset : float
+        Constant term of the objective, in the problem's own sense.
+    objective_sign : float
+        ``+1.0`` for minimisation and feasibility, ``-1.0`` for maximisation:
+        the problem's objective equals ``objective_sign * q @ x + objective_offset``.
+    constraint_rows : dict
+        Maps every translated PICOS constraint to its :class:`ConstraintRows`.
+    """
+
+    P: sp.csc_matrix
+    q: np.ndarray
+    A: sp.csc_matrix
+    b: np.ndarray
+    cones: list
+    var_offsets: dict
+    objective_offset: float = 0.0
+    objective_sign: float = 1.0
+    constraint_rows: dict = field(default_factory=dict)
+
+    def __iter__(self) -> Iterator[Any]:
+        return iter((self.P, self.q, self.A, self.b, self.cones, self.var_offsets))
+
+    @property
+    def n(self) -> int:
+        """Number of scalar (internal) variables."""
+        return self.A.shape[1]
+
+    @property
+    def m(self) -> int:
+        """Number of constraint rows."""
+        return self.A.shape[0]
+
+
+@dataclass(eq=False)
+class ClarabelResult:
+    """Outcome of :func:`solve_with_clarabel`.
+
+    Attributes
+    ----------
+    status : str
+        Clarabel's status name, e.g. ``"Solved"``, ``"AlmostSolved"``,
+        ``"PrimalInfeasible"``, ``"DualInfeasible"``, ``"MaxIterations"``.
+    solved : bool
+        ``status == "Solved"``.
+    almost_solved : bool
+        ``status == "AlmostSolved"`` (reduced-accuracy solution).
+    objective : float or None
+        Primal objective in the problem's own sense (maximisation is not
+        negated), or ``None`` when there is no (almost) solved point.
+    dual_objective : float or None
+        Clarabel's dual objective converted to the problem's own sense.
+    iterations : int
+        Interior-point iterations.
+    solve_time : float
+        Clarabel's own solve time in seconds.
+    setup_time : float
+        Seconds spent building the Clarabel data from PICOS.
+    solver_setup_time : float
+        Seconds spent in Clarabel's constructor (equilibration, KKT analysis).
+    x, s, z : numpy.ndarray
+        Raw primal, slack and dual vectors as returned by Clarabel.  For
+        infeasible or unbounded problems they are Clarabel's certificates, not
+        a solution.
+    data : ClarabelData
+        The data passed to Clarabel.
+    """
+
+    status: str
+    solved: bool
+    almost_solved: bool
+    objective: float | None
+    dual_objective: float | None
+    iterations: int
+    solve_time: float
+    setup_time: float
+    solver_setup_time: float
+    x: np.ndarray
+    s: np.ndarray
+    z: np.ndarray
+    data: ClarabelData = field(repr=False)
+
+    @property
+    def has_solution(self) -> bool:
+        """Whether the variables were assigned (``Solved`` or ``AlmostSolved``)."""
+        return self.solved or self.almost_solved
+
+    def dual(self, constraint: Any) -> np.ndarray:
+        """Clarabel's dual variable for one PICOS constraint.
+
+        Parameters
+        ----------
+        constraint : picos.constraints.Constraint
+            A constraint of the solved problem.
+
+        Returns
+        -------
+        numpy.ndarray
+            For affine constraints the multipliers in the constraint's shape;
+            for LMIs the symmetric dual matrix (``svec`` scaling undone); for
+            second-order cones the cone vector.  Rotated and squared-norm cones
+            are returned in the standard-cone coordinates used for Clarabel.
+            The sign convention is Clarabel's: the dual lies in the dual cone of
+            the constraint (nonnegative for inequalities, PSD for LMIs).
+
+        Raises
+        ------
+        KeyError
+            If the constraint is not part of the solved problem.
+        """
+        rows = self.data.constraint_rows[constraint]
+        block = np.array(self.z[rows.start : rows.stop])
+        if rows.cone == _PSD:
+            return _svec_to_matrix(block, rows.shape[0])
+        if rows.kind == "AffineConstraint":
+            return block.reshape(rows.shape, order="F")
+        return block
+
+
+# ----------------------------------------------------------------------------
+# Expression -> sparse triplets
+# ----------------------------------------------------------------------------
+
+
+def _np(cvx: Any, dtype: type) -> np.ndarray:
+    """Copy a CVXOPT dense matrix into a flat NumPy array via its buffer."""
+    return np.array(cvx, dtype=dtype, copy=True).ravel(order="F")
+
+
+def _linear_map(
+    expr: AffineExpression, var_offsets: Mapping[Any, int]
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Triplets of ``vec(expr) = M x + c`` over the global column layout.
+
+    Only the expression's own variables are passed to PICOS so the cost scales
+    with the expression, not with the problem; PICOS's SciPy conversion goes
+    through Python tuples, so the CVXOPT buffers are read directly instead.
+
+    Returns
+    -------
+    rows, cols, vals : numpy.ndarray
+        COO triplets of ``M`` (rows index ``vec(expr)`` column-major).
+    const : numpy.ndarray
+        Dense constant ``c`` of length ``len(expr)``.
+    """
+    if not isinstance(expr, AffineExpression):
+        raise TypeError(
+            f"Expression {expr.string!r} of type {type(expr).__name__} is not a real "
+            "affine expression."
+        )
+    try:
+        variables = sorted(expr.variables, key=var_offsets.__getitem__)
+    except KeyError as error:
+        raise ValueError(
+            f"Expression {expr.string!r} uses variable {error.args[0]} that is not "
+            "registered with the problem."
+        ) from None
+    local: dict[Any, int] = {}
+    offset = 0
+    for var in variables:
+        local[var] = offset
+        offset += var.dim
+    mat, cst = expr.sparse_matrix_form(local, dense_b=True)
+    colptr, rowind, values = mat.CCS
+    colptr = _np(colptr, np.int64)
+    rows = _np(rowind, np.int64)
+    vals = _np(values, np.float64)
+    if variables:
+        col_map = np.concatenate(
+            [np.arange(var_offsets[v], var_offsets[v] + v.dim, dtype=np.int64) for v in variables]
+        )
+        cols = np.repeat(col_map, np.diff(colptr))
+    else:
+        cols = np.empty(0, dtype=np.int64)
+    return rows, cols, vals, _np(cst, np.float64)
+
+
+@functools.lru_cache(maxsize=64)
+def _svec_layout(n: int) -> tuple[np.ndarray, np.ndarray]:
+    """Map ``vec`` (column-major) indices of an ``n x n`` matrix to ``svec`` rows.
+
+    ``svec`` is Clarabel's ``PSDTriangleConeT`` layout: the upper triangle read
+    by columns, off-diagonal entries times ``sqrt(2)``.  Each off-diagonal entry
+    of the (symmetric) matrix is reached twice, once from each triangle, so its
+    weight is ``sqrt(2) / 2`` per copy; summing the copies also symmetrises any
+    round-off asymmetry PICOS tolerated.
+
+    Returns
+    -------
+    index : numpy.ndarray
+        ``svec`` row of every ``vec`` index (length ``n * n``).
+    weight : numpy.ndarray
+        Scale factor of every ``vec`` index.
+    """
+    k = np.arange(n * n, dtype=np.int64)
+    i, j = k % n, k // n
+    lo, hi = np.minimum(i, j), np.maximum(i, j)
+    index = hi * (hi + 1) // 2 + lo
+    weight = np.where(i == j, 1.0, 1.0 / _SQRT2)
+    index.setflags(write=False)
+    weight.setflags(write=False)
+    return index, weight
+
+
+def _svec_to_matrix(v: np.ndarray, n: int) -> np.ndarray:
+    """Invert the ``svec`` layout of :func:`_svec_layout` for a numeric vector."""
+    iu, ju = np.triu_indices(n)
+    order = np.lexsort((iu, ju))  # columns first, then rows: upper triangle by columns
+    iu, ju = iu[order], ju[order]
+    out = np.zeros((n, n))
+    scale = np.where(iu == ju, 1.0, 1.0 / _SQRT2)
+    out[iu, ju] = v * scale
+    out[ju, iu] = v * scale
+    return out
+
+
+class _Assembler:
+    """Collects the rows of ``A x + s = b`` grouped by cone."""
+
+    def __init__(self, var_offsets: Mapping[Any, int]) -> None:
+        self.var_offsets = var_offsets
+        self.blocks: dict[str, list] = {g: [] for g in _GROUP_ORDER}
+
+    def term(self, expr: AffineExpression) -> tuple[np.ndarray, ...]:
+        return _linear_map(expr, self.var_offsets)
+
+    def add(
+        self,
+        group: str,
+        parts: list[tuple[np.ndarray, np.ndarray, np.ndarray]],
+        const: np.ndarray,
+        constraint: Any,
+        shape: tuple[int, int],
+        cone_dim: int = 0,
+    ) -> None:
+        """Add a block whose cone member is ``sum(parts) x + const``.
+
+        ``parts`` are COO triplets in block-local rows; Clarabel's ``A`` is the
+        negated map and ``b`` the constant because ``s = b - A x``.
+        """
+        self.blocks[group].append((parts, const, constraint, shape, cone_dim))
+
+    def build(self, n: int) -> tuple[sp.csc_matrix, np.ndarray, list, dict]:
+        rows_all, cols_all, vals_all, b_all, cones = [], [], [], [], []
+        constraint_rows: dict[Any, ConstraintRows] = {}
+        offset = 0
+        for group in _GROUP_ORDER:
+            group_start = offset
+            for parts, const, constraint, shape, cone_dim in self.blocks[group]:
+                size = len(const)
+                for rows, cols, vals in parts:
+                    rows_all.append(rows + offset)
+                    cols_all.append(cols)
+                    vals_all.append(-vals)
+                b_all.append(const)
+                if constraint is not None:
+                    constraint_rows[constraint] = ConstraintRows(
+                        offset, offset + size, group, type(constraint).__name__, shape
+                    )
+                if group == _SOC:
+                    cones.append(clarabel.SecondOrderConeT(size))
+                elif group == _PSD:
+                    cones.append(clarabel.PSDTriangleConeT(cone_dim))
+                offset += size
+            if offset > group_start and group == _ZERO:
+                cones.append(clarabel.ZeroConeT(offset - group_start))
+            elif offset > group_start and group == _NONNEG:
+                cones.append(clarabel.NonnegativeConeT(offset - group_start))
+        m = offset
+        if rows_all:
+            rows = np.concatenate(rows_all)
+            cols = np.concatenate(cols_all)
+            vals = np.concatenate(vals_all)
+        else:
+            rows = cols = np.empty(0, dtype=np.int64)
+            vals = np.empty(0)
+        # One COO->CSC conversion sums the duplicate entries (two triangles of an
+        # LMI, both sides of an affine constraint) in compiled code.
+        A = sp.csc_matrix((vals, (rows, cols)), shape=(m, n))
+        A.sum_duplicates()
+        A.eliminate_zeros()
+        b = np.concatenate(b_all) if b_all else np.empty(0)
+        return A, b, cones, constraint_rows
+
+
+# ----------------------------------------------------------------------------
+# Constraint translators
+# ----------------------------------------------------------------------------
+
+
+def _shift(part: tuple[np.ndarray, ...], row_shift: int = 0, scale: float = 1.0) -> tuple:
+    rows, cols, vals = part[:3]
+    return rows + row_shift, cols, vals * scale
+
+
+def _add_affine(asm: _Assembler, con: Any) -> None:
+    # greater - smaller >= 0 (or == 0); both sides mapped separately so that no
+    # PICOS subtraction is needed.
+    greater, smaller = asm.term(con.greater), asm.term(con.smaller)
+    group = _ZERO if con.is_equality() else _NONNEG
+    asm.add(
+        group,
+        [greater[:3], _shift(smaller, 0, -1.0)],
+        greater[3] - smaller[3],
+        con,
+        con.lhs.shape,
+    )
+
+
+def _add_absolute(asm: _Assembler, con: Any) -> None:
+    # |x| <= t  <=>  t - x >= 0 and t + x >= 0; linear rows are cheaper than a
+    # 2-dimensional second-order cone.
+    x, t = asm.term(con.signedScalar), asm.term(con.upperBound)
+    parts = [t[:3], _shift(x, 0, -1.0), _shift(t, 1), _shift(x, 1)]
+    asm.add(_NONNEG, parts, np.array([t[3][0] - x[3][0], t[3][0] + x[3][0]]), con, (2, 1))
+
+
+def _add_lmi(asm: _Assembler, con: Any) -> None:
+    psd = con.psd  # cached by PICOS when the constraint was created
+    n = psd.shape[0]
+    rows, cols, vals, const = asm.term(psd)
+    index, weight = _svec_layout(n)
+    dim = n * (n + 1) // 2
+    svec_const = np.bincount(index, weights=const * weight, minlength=dim)
+    asm.add(_PSD, [(index[rows], cols, vals * weight[rows])], svec_const, con, (n, n), n)
+
+
+def _add_soc(asm: _Assembler, con: Any) -> None:
+    # Cone member (t, vec(x)) with ||x|| <= t.
+    t, x = asm.term(con.ub), asm.term(con.ne)
+    asm.add(_SOC, [t[:3], _shift(x, 1)], np.concatenate([t[3], x[3]]), con, con.ne.shape)
+
+
+def _add_rotated(asm: _Assembler, con: Any, x_expr: Any, u1: tuple, u2: tuple) -> None:
+    # ||x||^2 <= u1 u2, u1, u2 >= 0  <=>  (u1 + u2, 2 x, u1 - u2) in the standard
+    # second-order cone, since (u1 + u2)^2 - (u1 - u2)^2 = 4 u1 u2.
+    x = asm.term(x_expr)
+    k = len(x[3])
+    parts = [u1[:3], u2[:3], _shift(x, 1, 2.0), _shift(u1, k + 1), _shift(u2, k + 1, -1.0)]
+    const = np.concatenate([u1[3] + u2[3], 2.0 * x[3], u1[3] - u2[3]])
+    asm.add(_SOC, parts, const, con, (k + 2, 1))
+
+
+def _add_rsoc(asm: _Assembler, con: Any) -> None:
+    _add_rotated(asm, con, con.ne, asm.term(con.ub1), asm.term(con.ub2))
+
+
+def _add_squared_norm(asm: _Assembler, con: Any) -> None:
+    one = (np.empty(0, np.int64), np.empty(0, np.int64), np.empty(0), np.ones(1))
+    _add_rotated(asm, con, con.squaredNorm.fullroot, asm.term(con.upperBound), one)
+
+
+def _add_dummy(asm: _Assembler, con: Any) -> None:
+    # Only declares its variables, which are already columns of A.
+    return None
+
+
+_TRANSLATORS = {
+    pcons.AffineConstraint: _add_affine,
+    pcons.AbsoluteValueConstraint: _add_absolute,
+    pcons.LMIConstraint: _add_lmi,
+    pcons.SOCConstraint: _add_soc,
+    pcons.RSOCConstraint: _add_rsoc,
+    pcons.SquaredNormConstraint: _add_squared_norm,
+    pcons.DummyConstraint: _add_dummy,
+}
+
+
+def _add_bounds(asm: _Assembler, var: Any, offset: int) -> None:
+    # PICOS's own ``bound_constraint`` mis-sizes its matrix when only some
+    # entries are bounded, so the rows are written directly from ``bound_dicts``
+    # (indices refer to the internal vector, i.e. the Clarabel columns).
+    lower, upper = var.bound_dicts
+    if not lower and not upper:
+        return
+    up_idx = np.fromiter(upper.keys(), dtype=np.int64, count=len(upper))
+    lo_idx = np.fromiter(lower.keys(), dtype=np.int64, count=len(lower))
+    up_val = np.fromiter(upper.values(), dtype=np.float64, count=len(upper))
+    lo_val = np.fromiter(lower.values(), dtype=np.float64, count=len(lower))
+    k = len(up_idx) + len(lo_idx)
+    rows = np.arange(k, dtype=np.int64)
+    cols = np.concatenate([up_idx, lo_idx]) + offset
+    # Members u - x >= 0 and x - l >= 0.
+    vals = np.concatenate([-np.ones(len(up_idx)), np.ones(len(lo_idx))])
+    const = np.concatenate([up_val, -lo_val])
+    asm.add(_NONNEG, [(rows, cols, vals)], const, None, (k, 1))
+
+
+# ----------------------------------------------------------------------------
+# Public functions
+# ----------------------------------------------------------------------------
+
+
+def problem_to_clarabel(problem: picos.Problem) -> ClarabelData:
+    """Translate a PICOS problem into Clarabel data.
+
+    Parameters
+    ----------
+    problem : picos.Problem
+        Problem with a linear objective, real continuous variables and
+        constraints among :data:`SUPPORTED_CONSTRAINTS`.  It is not modified.
+
+    Returns
+    -------
+    ClarabelData
+        ``P, q, A, b, cones, var_offsets`` (unpackable) plus the objective
+        offset and sign and the row range of every constraint.
+
+    Raises
+    ------
+    TypeError
+        For a non-affine objective, a variable that is not real and continuous,
+        a problem with parameters, or an unsupported constraint kind.
+    """
+    if problem.parameters:
+        names = ", ".join(problem.parameters)
+        raise TypeError(f"Problems with parameters are not supported (found {names}).")
+
+    var_offsets: dict[Any, int] = {}
+    n = 0
+    for var in problem.variables.values():
+        if type(var) not in _REAL_VARIABLE_TYPES:
+            raise TypeError(
+                f"Variable {var.name!r} of kind {type(var).__name__} is not supported; "
+                "only real continuous variables can be passed to Clarabel."
+            )
+        var_offsets[var] = n
+        n += var.dim
+
+    direction, function = problem.no.direction, problem.no.function
+    if not isinstance(function, AffineExpression):
+        raise TypeError(
+            f"Objective {function.string!r} of type {type(function).__name__} is not "
+            "affine; only linear objectives are supported."
+        )
+    sign = -1.0 if direction == picos.Objective.MAX else 1.0
+    _, cols, vals, const = _linear_map(function, var_offsets)
+    q = np.zeros(n)
+    np.add.at(q, cols, vals)
+    q *= sign
+
+    asm = _Assembler(var_offsets)
+    for con in problem.constraints.values():
+        translator = _TRANSLATORS.get(type(con))
+        if translator is None:
+            supported = ", ".join(c.__name__ for c in SUPPORTED_CONSTRAINTS)
+            raise TypeError(
+                f"Constraint {con} of kind {type(con).__name__} is not supported by "
+                f"the Clarabel bridge (supported kinds: {supported})."
+            )
+        translator(asm, con)
+    for var, offset in var_offsets.items():
+        _add_bounds(asm, var, offset)
+
+    A, b, cones, constraint_rows = asm.build(n)
+    return ClarabelData(
+        P=sp.csc_matrix((n, n)),
+        q=q,
+        A=A,
+        b=b,
+        cones=cones,
+        var_offsets=var_offsets,
+        objective_offset=float(const[0]) if len(const) else 0.0,
+        objective_sign=sign,
+        constraint_rows=constraint_rows,
+    )
+
+
+def _make_settings(
+    tol_gap_abs: float,
+    tol_gap_rel: float,
+    tol_feas: float,
+    max_iter: int,
+    time_limit: float | None,
+    verbose: bool,
+    extra: Mapping[str, Any],
+) -> clarabel.DefaultSettings:
+    settings = clarabel.DefaultSettings()
+    settings.tol_gap_abs = float(tol_gap_abs)
+    settings.tol_gap_rel = float(tol_gap_rel)
+    settings.tol_feas = float(tol_feas)
+    settings.max_iter = int(max_iter)
+    settings.time_limit = math.inf if time_limit is None else float(time_limit)
+    settings.verbose = bool(verbose)
+    for name, value in extra.items():
+        try:
+            setattr(settings, name, value)
+        except AttributeError:
+            raise TypeError(f"Unknown Clarabel setting {name!r}.") from None
+    return settings
+
+
+def solve_with_clarabel(
+    problem: picos.Problem,
+    *,
+    tol_gap_abs: float = 1e-8,
+    tol_gap_rel: float = 1e-8,
+    tol_feas: float = 1e-8,
+    max_iter: int = 200,
+    time_limit: float | None = None,
+    verbose: bool = False,
+    **settings: Any,
+) -> ClarabelResult:
+    """Solve a PICOS conic problem with Clarabel and write back the solution.
+
+    Parameters
+    ----------
+    problem : picos.Problem
+        See :func:`problem_to_clarabel` for what is supported.
+    tol_gap_abs, tol_gap_rel, tol_feas : float
+        Clarabel's absolute/relative duality-gap and feasibility tolerances.
+    max_iter : int
+        Iteration limit.
+    time_limit : float or None
+        Wall-clock limit in seconds (``None``: unlimited).
+    verbose : bool
+        Let Clarabel print its progress.
+    **settings
+        Any further attribute of :class:`clarabel.DefaultSettings`, e.g.
+        ``chordal_decomposition_enable=False``.
+
+    Returns
+    -------
+    ClarabelResult
+        Status, objective, timings and raw vectors.  When the status is
+        ``Solved`` or ``AlmostSolved`` every problem variable's ``value`` is set
+        to the solution; otherwise variables are left unchanged.  Infeasible or
+        unbounded problems do not raise.
+
+    Raises
+    ------
+    TypeError
+        For unsupported problem content or an unknown Clarabel setting.
+    """
+    clarabel_settings = _make_settings(
+        tol_gap_abs, tol_gap_rel, tol_feas, max_iter, time_limit, verbose, settings
+    )
+
+    start = time.perf_counter()
+    data = problem_to_clarabel(problem)
+    setup_time = time.perf_counter() - start
+
+    start = time.perf_counter()
+    solver = clarabel.DefaultSolver(data.P, data.q, data.A, data.b, data.cones, clarabel_settings)
+    solver_setup_time = time.perf_counter() - start
+    solution = solver.solve()
+
+    status = str(solution.status)
+    solved = status == "Solved"
+    almost = status == "AlmostSolved"
+    x = np.asarray(solution.x, dtype=float)
+    objective = dual_objective = None
+    if solved or almost:
+        objective = float(data.objective_sign * (data.q @ x) + data.objective_offset)
+        dual_objective = float(data.objective_sign * solution.obj_val_dual + data.objective_offset)
+        for var, offset in data.var_offsets.items():
+            var.internal_value = x[offset : offset + var.dim]
+
+    return ClarabelResult(
+        status=status,
+        solved=solved,
+        almost_solved=almost,
+        objective=objective,
+        dual_objective=dual_objective,
+        iterations=int(solution.iterations),
+        solve_time=float(solution.solve_time),
+        setup_time=setup_time,
+        solver_setup_time=solver_setup_time,
+        x=x,
+        s=np.asarray(solution.s, dtype=float),
+        z=np.asarray(solution.z, dtype=float),
+        data=data,
+    )
