@@ -15,7 +15,6 @@ from __future__ import annotations
 
 import itertools
 import math
-import time
 import warnings
 
 import numpy as np
@@ -458,19 +457,19 @@ def test_random_delay_margin_consistent_with_roots(n, seed):
 # ----------------------------------------------------------------------------------------
 
 
-def test_nine_state_system_is_fast():
+def test_nine_state_system_roots_are_accurate():
+    """A 9-state system, the closed-loop size of the paper's example (timing: benchmarks/)."""
     rng = np.random.default_rng(11)
     A = rng.standard_normal((9, 9)) - 3 * np.eye(9)
     Ad = 0.5 * rng.standard_normal((9, 9))
-    rightmost_roots(A, Ad, 0.5)  # warm-up of the LAPACK code paths
-    t0 = time.perf_counter()
     roots = rightmost_roots(A, Ad, 1.0)
     margin = delay_margin(A, Ad)
-    elapsed = time.perf_counter() - t0
     assert roots.size == 6 and all(relative_residual(A, Ad, 1.0, s) < 1e-8 for s in roots)
     assert margin > 0
-    # Typically well under 0.1 s; the bound leaves room for a loaded machine.
-    assert elapsed < 3.0
+    if np.isfinite(margin):
+        assert spectral_abscissa(A, Ad, 0.99 * margin) < 0 < spectral_abscissa(A, Ad, 1.01 * margin)
+    else:
+        assert spectral_abscissa(A, Ad, 50.0) < 0
 
 
 # ----------------------------------------------------------------------------------------
