@@ -1,0 +1,20 @@
+"""Delay differential equation stepper (knows nothing about control).
+
+:func:`solve_dde` integrates ``y'(t) = f(t, y(t), y(t - tau(t)))`` with an embedded explicit
+Runge-Kutta pair whose continuous extension serves as the history and the dense output;
+delays may be constant, time-varying, vanishing, several, or one per trace in batch mode.
+"""
+
+from .history import DenseHistory
+from .solver import DDEResult, solve_dde
+from .tableau import METHODS, BogackiShampine32, DormandPrince54, RungeKuttaPair
+
+__all__ = [
+    "METHODS",
+    "BogackiShampine32",
+    "DDEResult",
+    "DenseHistory",
+    "DormandPrince54",
+    "RungeKuttaPair",
+    "solve_dde",
+]

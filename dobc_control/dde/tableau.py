@@ -1,0 +1,203 @@
+"""Embedded explicit Runge-Kutta pairs with continuous extensions, as class-level data.
+
+The stepping loop in :mod:`dobc_control.dde.solver` is written once; a method is nothing but
+the data below.  Every pair is "first same as last" (FSAL): the last row of ``A`` (stored as
+``B``) gives the new state, and the derivative at the new state is the extra stage ``K[s]``
+that both the error estimate ``E`` and the continuous extension ``P`` use.
+
+The continuous extension of a step from ``t`` to ``t + h`` is
+
+.. math::
+
+    y(t + \\theta h) = y + h \\sum_{j=1}^{d} \\theta^j (K^T P)_{:, j-1},
+    \\qquad 0 \\le \\theta \\le 1,
+
+which :class:`dobc_control.dde.history.DenseHistory` stores as the coefficient rows
+``[y, h (P^T K)_0, ..., h (P^T K)_{d-1}]`` of a polynomial in ``theta``.
+"""
+
+from __future__ import annotations
+
+from typing import ClassVar
+
+import numpy as np
+
+__all__ = ["METHODS", "BogackiShampine32", "DormandPrince54", "RungeKuttaPair", "get_method"]
+
+
+class RungeKuttaPair:
+    """Base class of an embedded explicit Runge-Kutta pair (data only).
+
+    Attributes
+    ----------
+    name : str
+        Name used by ``solve_dde(method=...)``.
+    order : int
+        Order ``p`` of the propagating formula; breakpoints of order ``p + 1`` and higher
+        are not stepped onto.
+    error_estimator_order : int
+        Order of the embedded formula; the step size controller uses the exponent
+        ``-1 / (error_estimator_order + 1)``.
+    interpolant_order : int
+        Order of the continuous extension (the dense output and the stored history).
+    n_stages : int
+        Number of stages ``s`` excluding the FSAL stage.
+    C : ndarray, shape (s,)
+        Nodes.
+    A : ndarray, shape (s, s)
+        Strictly lower triangular coupling coefficients.
+    B : ndarray, shape (s,)
+        Weights of the propagating formula.
+    E : ndarray, shape (s + 1,)
+        Difference between the weights of the two formulas (FSAL stage included).
+    P : ndarray, shape (s + 1, d)
+        Coefficients of the continuous extension, ``d`` being its polynomial degree.
+    """
+
+    name: ClassVar[str]
+    order: ClassVar[int]
+    error_estimator_order: ClassVar[int]
+    interpolant_order: ClassVar[int]
+    n_stages: ClassVar[int]
+    C: ClassVar[np.ndarray]
+    A: ClassVar[np.ndarray]
+    B: ClassVar[np.ndarray]
+    E: ClassVar[np.ndarray]
+    P: ClassVar[np.ndarray]
+
+    @classmethod
+    def degree(cls) -> int:
+        """Polynomial degree of the continuous extension."""
+        return cls.P.shape[1]
+
+    @classmethod
+    def stage_nodes(cls) -> tuple[np.ndarray, np.ndarray]:
+        """Distinct nodes of stages ``1..s`` (FSAL included) and each stage's node index.
+
+        Stage 0 is the FSAL derivative of the previous step and needs no delayed lookup, so
+        only the later stages are listed.  Stages that share a node (for example the last
+        stage and the FSAL stage at ``c = 1``) share one delayed lookup.
+
+        Returns
+        -------
+        nodes : ndarray, shape (m,)
+            Distinct nodes in increasing order.
+        index : ndarray of int, shape (s,)
+            ``nodes[index[i - 1]]`` is the node of stage ``i`` for ``i = 1..s``.
+        """
+        c = np.append(cls.C[1:], 1.0)
+        nodes = np.unique(c)
+        index = np.searchsorted(nodes, c)
+        return nodes, index
+
+
+class DormandPrince54(RungeKuttaPair):
+    """Dormand-Prince 5(4) pair with Shampine's 4th-order continuous extension.
+
+    The same coefficients as :class:`scipy.integrate.RK45` [1]_, [2]_.
+
+    References
+    ----------
+    .. [1] J. R. Dormand, P. J. Prince, "A family of embedded Runge-Kutta formulae",
+           J. Comput. Appl. Math. 6(1), 19-26, 1980.
+    .. [2] L. F. Shampine, "Some Practical Runge-Kutta Formulas", Math. Comp. 46(173),
+           135-150, 1986.
+    """
+
+    name = "RK45"
+    order = 5
+    error_estimator_order = 4
+    interpolant_order = 4
+    n_stages = 6
+    C = np.array([0, 1 / 5, 3 / 10, 4 / 5, 8 / 9, 1])
+    A = np.array(
+        [
+            [0, 0, 0, 0, 0],
+            [1 / 5, 0, 0, 0, 0],
+            [3 / 40, 9 / 40, 0, 0, 0],
+            [44 / 45, -56 / 15, 32 / 9, 0, 0],
+            [19372 / 6561, -25360 / 2187, 64448 / 6561, -212 / 729, 0],
+            [9017 / 3168, -355 / 33, 46732 / 5247, 49 / 176, -5103 / 18656],
+        ]
+    )
+    B = np.array([35 / 384, 0, 500 / 1113, 125 / 192, -2187 / 6784, 11 / 84])
+    E = np.array([-71 / 57600, 0, 71 / 16695, -71 / 1920, 17253 / 339200, -22 / 525, 1 / 40])
+    P = np.array(
+        [
+            [
+                1,
+                -8048581381 / 2820520608,
+                8663915743 / 2820520608,
+                -12715105075 / 11282082432,
+            ],
+            [0, 0, 0, 0],
+            [
+                0,
+                131558114200 / 32700410799,
+                -68118460800 / 10900136933,
+                87487479700 / 32700410799,
+            ],
+            [
+                0,
+                -1754552775 / 470086768,
+                14199869525 / 1410260304,
+                -10690763975 / 1880347072,
+            ],
+            [
+                0,
+                127303824393 / 49829197408,
+                -318862633887 / 49829197408,
+                701980252875 / 199316789632,
+            ],
+            [0, -282668133 / 205662961, 2019193451 / 616988883, -1453857185 / 822651844],
+            [0, 40617522 / 29380423, -110615467 / 29380423, 69997945 / 29380423],
+        ]
+    )
+
+
+class BogackiShampine32(RungeKuttaPair):
+    """Bogacki-Shampine 3(2) pair with the cubic Hermite continuous extension.
+
+    The same coefficients as :class:`scipy.integrate.RK23` (and MATLAB's ``dde23``) [1]_.
+
+    References
+    ----------
+    .. [1] P. Bogacki, L. F. Shampine, "A 3(2) pair of Runge-Kutta formulas",
+           Appl. Math. Lett. 2(4), 321-325, 1989.
+    """
+
+    name = "RK23"
+    order = 3
+    error_estimator_order = 2
+    interpolant_order = 3
+    n_stages = 3
+    C = np.array([0, 1 / 2, 3 / 4])
+    A = np.array([[0, 0, 0], [1 / 2, 0, 0], [0, 3 / 4, 0]])
+    B = np.array([2 / 9, 1 / 3, 4 / 9])
+    E = np.array([5 / 72, -1 / 12, -1 / 9, 1 / 8])
+    P = np.array([[1, -4 / 3, 5 / 9], [0, 1, -2 / 3], [0, 4 / 3, -8 / 9], [0, -1, 1]])
+
+
+METHODS: dict[str, type[RungeKuttaPair]] = {
+    "RK45": DormandPrince54,
+    "DOPRI5": DormandPrince54,
+    "RK23": BogackiShampine32,
+    "BS3": BogackiShampine32,
+}
+
+
+def get_method(method: str | type[RungeKuttaPair]) -> type[RungeKuttaPair]:
+    """Return the tableau class named by ``method`` (or ``method`` itself if it is one).
+
+    Raises
+    ------
+    ValueError
+        If ``method`` names no known pair.
+    """
+    if isinstance(method, type) and issubclass(method, RungeKuttaPair):
+        return method
+    if isinstance(method, str) and method.upper() in METHODS:
+        return METHODS[method.upper()]
+    raise ValueError(
+        f"method must be one of {sorted(METHODS)} or a RungeKuttaPair subclass, got {method!r}"
+    )
