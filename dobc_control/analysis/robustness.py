@@ -1,0 +1,361 @@
+r"""Robustness margins of the design of Theorem 1: how far (14) stays feasible.
+
+Two margins, each found by bisection on the feasibility of LMI (14) (:func:`dobc_design`):
+
+* :func:`uncertainty_margin`, the largest scale s of the uncertainty, E1 -> s E1 and E2 -> s E2
+  in (3) (equivalently F(t) allowed up to :math:`\|F\| \le s`);
+* :func:`delay_rate_margin`, the largest delay-rate bound tau_D in [0, 1) of (2).
+
+Bisection is sound because feasibility is monotone in both parameters; the arguments (checked
+numerically in the tests):
+
+**Uncertainty scale.** Fix a certificate of (14) at scale s. The last three diagonal blocks of (14)
+are the negative constants :math:`-\beta_k I` with :math:`\beta_1 = (\alpha_1^{-1} +
+\alpha_3^{-1})^{-1}`, :math:`\beta_2 = (\alpha_3 + \alpha_4)^{-1}`, :math:`\beta_3 = (\alpha_2^{-1}
++ \alpha_4^{-1})^{-1}`, so by the Schur complement (14) holds exactly when
+
+.. math::
+
+    \Omega(s) = \Omega_0 + \mathrm{diag}\big(s^2 \beta_1^{-1} X E_1^T E_1 X,\;
+    \beta_2^{-1} H D D^T H^T,\; s^2 \beta_3^{-1} X E_2^T E_2 X,\; 0\big) < 0,
+
+where :math:`\Omega_0` (the 4 x 4 block part of (14)) does not contain E1 or E2. The s-dependent
+part is positive semidefinite and grows with :math:`s^2`, so :math:`\Omega(s') \le \Omega(s) < 0`
+for :math:`0 \le s' \le s`: the same certificate proves (14) for every smaller scale. The feasible
+scales form an interval starting at 0. (At s = 0 the alpha-terms :math:`(\alpha_1 + \alpha_2)
+DD^T` and HD of (14) remain: (14) at s = 0 is not the LMI without uncertainty.)
+
+**Delay rate.** tau_D enters (14) only in :math:`\Lambda_{33} = (\tau_D - 1)\bar P_1 + \bar Q_2 +
+\bar Q_2^T`. For :math:`\tau_D' \le \tau_D`, the matrix of (14) at the same certificate changes by
+:math:`-(\tau_D - \tau_D') \bar P_1 \le 0` in that block (:math:`\bar P_1 > 0`), so it stays
+negative definite: the feasible rates form an interval starting at 0. tau_D = 1 itself is excluded
+by (2).
+
+Both arguments hold at a fixed alpha, and so also for ``alpha="search"`` (a union of intervals
+starting at 0 is one). The margins are margins of the sufficient condition (14), at the given
+alpha: the closed loop may well be robust beyond them.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+from typing import Any
+
+from numpy.typing import ArrayLike
+
+from ..design import ControllerObserver, dobc_design
+from ..exceptions import InfeasibleLMIError
+from ..systems import ExosystemDisturbance, UncertainDelaySystem
+
+__all__ = [
+    "MarginResult",
+    "delay_rate_margin",
+    "scale_uncertainty",
+    "uncertainty_margin",
+    "with_delay_rate",
+]
+
+
+@dataclass(eq=False)
+class MarginResult:
+    """The largest parameter value at which (14) was certified, and the bisection's bracket.
+
+    Attributes
+    ----------
+    parameter : str
+        ``"uncertainty scale"`` or ``"tau_rate"``.
+    value : float
+        The largest value at which (14) was certified (the bracket's low end).
+    bracket : tuple of float
+        (lo, hi): (14) certified at lo; at hi either shown not certifiable (``hi_infeasible``) or
+        the end of the range (s_max feasible gives hi = inf; for tau_rate, hi = 1 is excluded
+        by (2)).
+    hi_infeasible : bool
+        Whether a solve at hi failed to certify (14).
+    solves : int
+        Number of calls of :func:`dobc_design` (each one LMI solve at a fixed alpha; with
+        ``alpha="search"`` each is a search).
+    design : ControllerObserver
+        The design certified at `value`.
+    history : list of (float, bool, float or None)
+        Each tried value, whether it was certified, and the solver's level t.
+    time : float
+        Wall time in seconds.
+    """
+
+    parameter: str
+    value: float
+    bracket: tuple[float, float]
+    hi_infeasible: bool
+    solves: int
+    design: ControllerObserver = field(repr=False)
+    history: list[tuple[float, bool, float | None]] = field(default_factory=list, repr=False)
+    time: float = 0.0
+
+    def __str__(self) -> str:
+        lo, hi = self.bracket
+        end = "not certifiable" if self.hi_infeasible else "end of range"
+        return (
+            f"{self.parameter} margin of (14): {self.value:.6g} (bracket [{lo:.6g}, {hi:.6g}], "
+            f"hi {end}; {self.solves} solves, {self.time:.2f} s)"
+        )
+
+
+def scale_uncertainty(plant: UncertainDelaySystem, s: float) -> UncertainDelaySystem:
+    """The plant with E1 and E2 of (3) multiplied by `s` (no tau(t), F(t) for simulation).
+
+    Parameters
+    ----------
+    plant : UncertainDelaySystem
+    s : float
+        Scale >= 0.
+    """
+    _check_plant(plant)
+    s = _nonnegative(s, "s")
+    if not plant.Dunc.size:
+        raise ValueError("plant has no uncertainty structure (Dunc, E1, E2) to scale")
+    return _rebuild(plant, E1=s * plant.E1, E2=s * plant.E2)
+
+
+def with_delay_rate(plant: UncertainDelaySystem, tau_rate: float) -> UncertainDelaySystem:
+    """The plant with another delay-rate bound tau_D of (2) (no tau(t), F(t) for simulation)."""
+    _check_plant(plant)
+    return _rebuild(plant, tau_rate=tau_rate)
+
+
+def uncertainty_margin(
+    plant: UncertainDelaySystem,
+    exo: ExosystemDisturbance,
+    *,
+    alpha: ArrayLike | str = (1.0, 1.0, 1.0, 1.0),
+    s_max: float = 100.0,
+    tol: float = 1e-3,
+    **design_kw: Any,
+) -> MarginResult:
+    """Largest scale s of the uncertainty (E1, E2 -> s E1, s E2) for which (14) stays feasible.
+
+    Bisection on [0, s_max] down to a bracket of width `tol`; valid because feasibility is
+    monotone in s (module docstring).
+
+    Parameters
+    ----------
+    plant : UncertainDelaySystem
+        Must have an uncertainty structure (3).
+    exo : ExosystemDisturbance
+    alpha : tuple of 4 positive floats, or "search"
+        As for :func:`dobc_design`.
+    s_max : float
+        Upper end of the search.
+    tol : float
+        Width of the final bracket (absolute).
+    **design_kw
+        Passed to :func:`dobc_design` (``solver``, ``bound``, ``observer_decay``, ...).
+
+    Returns
+    -------
+    MarginResult
+
+    Raises
+    ------
+    ValueError
+        Bad input, or a plant without uncertainty.
+    InfeasibleLMIError
+        (14) is not feasible even at s = 0.
+    """
+    _check_plant(plant)
+    if not plant.Dunc.size:
+        raise ValueError(
+            "plant has no uncertainty structure (Dunc, E1, E2), so there is no uncertainty to scale"
+        )
+    s_max = _positive(s_max, "s_max")
+    tol = _positive(tol, "tol")
+    return _bisect(
+        "uncertainty scale",
+        lambda s: scale_uncertainty(plant, s),
+        exo,
+        alpha,
+        design_kw,
+        lo=0.0,
+        hi=s_max,
+        hi_solved=True,
+        tol=tol,
+    )
+
+
+def delay_rate_margin(
+    plant: UncertainDelaySystem,
+    exo: ExosystemDisturbance,
+    *,
+    alpha: ArrayLike | str = (1.0, 1.0, 1.0, 1.0),
+    tol: float = 1e-3,
+    **design_kw: Any,
+) -> MarginResult:
+    """Largest delay-rate bound tau_D in [0, 1) of (2) for which (14) stays feasible.
+
+    Bisection on [0, 1) down to a bracket of width `tol`; valid because feasibility is monotone
+    in tau_D (module docstring). tau_D = 1 is never solved: (2) excludes it.
+
+    Parameters
+    ----------
+    plant : UncertainDelaySystem
+    exo : ExosystemDisturbance
+    alpha : tuple of 4 positive floats, or "search"
+    tol : float
+        Width of the final bracket (absolute), below 1.
+    **design_kw
+        Passed to :func:`dobc_design`.
+
+    Returns
+    -------
+    MarginResult
+
+    Raises
+    ------
+    ValueError
+        Bad input.
+    InfeasibleLMIError
+        (14) is not feasible even at tau_D = 0.
+    """
+    _check_plant(plant)
+    tol = _positive(tol, "tol")
+    if tol >= 1:
+        raise ValueError(f"tol must be below 1 (tau_rate lies in [0, 1)); got {tol:g}")
+    return _bisect(
+        "tau_rate",
+        lambda rate: with_delay_rate(plant, rate),
+        exo,
+        alpha,
+        design_kw,
+        lo=0.0,
+        hi=1.0,
+        hi_solved=False,
+        tol=tol,
+    )
+
+
+# -- helpers ------------------------------------------------------------------------------------
+
+
+def _bisect(
+    parameter: str,
+    make_plant: Any,
+    exo: ExosystemDisturbance,
+    alpha: ArrayLike | str,
+    design_kw: dict[str, Any],
+    *,
+    lo: float,
+    hi: float,
+    hi_solved: bool,
+    tol: float,
+) -> MarginResult:
+    """Bisection on a monotone feasibility: certified on [0, value], not beyond hi."""
+    start = time.perf_counter()
+    history: list[tuple[float, bool, float | None]] = []
+
+    def attempt(value: float) -> tuple[ControllerObserver | None, InfeasibleLMIError | None]:
+        try:
+            design = dobc_design(make_plant(value), exo, alpha=alpha, **design_kw)
+        except InfeasibleLMIError as exc:
+            history.append((value, False, exc.t))
+            return None, exc
+        history.append((value, True, design.solver.get("t")))
+        return design, None
+
+    best, error = attempt(lo)
+    if best is None:
+        assert error is not None
+        raise InfeasibleLMIError(
+            f"(14) is not feasible even at {parameter} = {lo:g}, so it has no margin: "
+            f"{error.reason}",
+            status=error.status,
+            t=error.t,
+            alpha=error.alpha,
+        )
+    hi_infeasible = False
+    if hi_solved:
+        top, _ = attempt(hi)
+        if top is not None:
+            return MarginResult(
+                parameter,
+                hi,
+                (hi, math.inf),
+                False,
+                len(history),
+                top,
+                history,
+                time.perf_counter() - start,
+            )
+        hi_infeasible = True
+    while hi - lo > tol:
+        mid = 0.5 * (lo + hi)
+        design, _ = attempt(mid)
+        if design is not None:
+            lo, best = mid, design
+        else:
+            hi, hi_infeasible = mid, True
+    return MarginResult(
+        parameter,
+        lo,
+        (lo, hi),
+        hi_infeasible,
+        len(history),
+        best,
+        history,
+        time.perf_counter() - start,
+    )
+
+
+def _rebuild(plant: UncertainDelaySystem, **changes: Any) -> UncertainDelaySystem:
+    """A copy of the plant's LMI data with some fields changed; tau and F are left out on purpose
+    (a callable tau(t) could violate a smaller tau_rate, and neither enters (14))."""
+    fields = {
+        "Ad": plant.Ad,
+        "Dunc": plant.Dunc if plant.Dunc.size else None,
+        "E1": plant.E1 if plant.Dunc.size else None,
+        "E2": plant.E2 if plant.Dunc.size else None,
+        "tau_max": plant.tau_max,
+        "tau_rate": plant.tau_rate,
+    }
+    fields.update(changes)
+    return UncertainDelaySystem(
+        plant.A,
+        plant.B,
+        plant.C,
+        plant.D,
+        name=plant.name,
+        inputs=list(plant.input_labels),
+        outputs=list(plant.output_labels),
+        states=list(plant.state_labels),
+        **fields,
+    )
+
+
+def _check_plant(plant: Any) -> None:
+    if not isinstance(plant, UncertainDelaySystem):
+        raise ValueError(f"plant must be an UncertainDelaySystem; got {type(plant).__name__}")
+
+
+def _finite(value: Any, name: str) -> float:
+    try:
+        number = float(value)
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"{name} must be a real number; got {value!r}") from exc
+    if not math.isfinite(number):
+        raise ValueError(f"{name} must be finite; got {value!r}")
+    return number
+
+
+def _positive(value: Any, name: str) -> float:
+    number = _finite(value, name)
+    if number <= 0:
+        raise ValueError(f"{name} must be positive; got {value!r}")
+    return number
+
+
+def _nonnegative(value: Any, name: str) -> float:
+    number = _finite(value, name)
+    if number < 0:
+        raise ValueError(f"{name} must be >= 0; got {value!r}")
+    return number
