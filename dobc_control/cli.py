@@ -55,9 +55,11 @@ def _parser() -> argparse.ArgumentParser:
     demo.add_argument("--force", action="store_true", help="write into a non-empty folder")
     demo.add_argument("--T", type=float, default=20.0, help="horizon in s (default %(default)s)")
     demo.add_argument(
-        "--observer-decay", type=float, default=0.5,
+        "--observer-decay",
+        type=float,
+        default=0.5,
         help="require eig(W + LBV) to have real part below -beta beside (14); 0 solves (14) "
-             "alone, whose optimum leaves a slow observer (default %(default)s)",
+        "alone, whose optimum leaves a slow observer (default %(default)s)",
     )
     demo.add_argument("--quiet", action="store_true", help="no progress display")
     design = sub.add_parser("design", help="design (and simulate) a system from a TOML spec")
@@ -81,8 +83,15 @@ def run_demo(args: argparse.Namespace) -> dict[str, Any]:
     initial = {"x0": fighter.X0, "xi0": fighter.XI0, "dhat0": fighter.D_HAT0}
     design_kwargs = {"alpha": fighter.ALPHA, "observer_decay": args.observer_decay}
     with _progress(6, args.quiet) as step:
-        report = run_case(plant, exo, design_kwargs, {"T": args.T, **initial}, out, step,
-                          units=fighter.STATE_UNITS)
+        report = run_case(
+            plant,
+            exo,
+            design_kwargs,
+            {"T": args.T, **initial},
+            out,
+            step,
+            units=fighter.STATE_UNITS,
+        )
         step("checking the paper's printed certificate")
         printed = verify_certificate(plant, exo, fighter.PRINTED_CERTIFICATE, fighter.ALPHA)
         step("simulating the paper's printed gains")
@@ -117,8 +126,14 @@ def run_design(args: argparse.Namespace) -> dict[str, Any]:
 
 
 def run_case(
-    plant, exo, design_kwargs: dict[str, Any], simulation: dict[str, Any] | None,
-    out: Path, step: Callable[[str], None], *, units: Sequence[str] | None = None,
+    plant,
+    exo,
+    design_kwargs: dict[str, Any],
+    simulation: dict[str, Any] | None,
+    out: Path,
+    step: Callable[[str], None],
+    *,
+    units: Sequence[str] | None = None,
 ) -> dict[str, Any]:
     """Design, check and (optionally) simulate one case; write its figures; return its report."""
     from .design import dobc_design, verify_certificate
@@ -137,7 +152,8 @@ def run_case(
         "margin": design.margin,
         "observer_eigenvalues": _complex_list(np.linalg.eigvals(design.observer_error_matrix)),
         "closed_loop_eigenvalues_tau0": _complex_list(
-            np.linalg.eigvals(plant.A + plant.Ad + plant.B @ design.K)),
+            np.linalg.eigvals(plant.A + plant.Ad + plant.B @ design.K)
+        ),
         "solver": {k: v for k, v in design.solver.items() if k != "search"},
         "design_time_s": design_time,
         "certificate": _certificate_summary(check),
@@ -174,11 +190,16 @@ def _simulate_case(plant, exo, design, simulation, out, step, units) -> dict[str
     for name, fig in figures.items():
         fig.savefig(out / name, dpi=120)
     m = plant.ninputs
-    d = np.asarray(resp.outputs)[plant.nstates: plant.nstates + m]
-    d_hat = np.asarray(resp.outputs)[plant.nstates + m: plant.nstates + 2 * m]
+    d = np.asarray(resp.outputs)[plant.nstates : plant.nstates + m]
+    d_hat = np.asarray(resp.outputs)[plant.nstates + m : plant.nstates + 2 * m]
     return {
-        "simulation": {"T": T, "success": resp.success, "message": resp.message,
-                       "time_s": sim_time, "rtol": kwargs.get("rtol", 1e-6)},
+        "simulation": {
+            "T": T,
+            "success": resp.success,
+            "message": resp.message,
+            "time_s": sim_time,
+            "rtol": kwargs.get("rtol", 1e-6),
+        },
         "steady_state_error": {
             "window_s": [max(0.0, T - 5.0), T],
             "dobc": _steady_state(resp),
@@ -239,8 +260,9 @@ def _steady_state(resp) -> list[float]:
     """max |x_i(t)| over the last 5 s of a response (the steady-state error of each state)."""
     t = np.asarray(resp.time)
     window = t >= max(t[0], t[-1] - 5.0)
-    states = [i for i, s in enumerate(resp.output_labels)
-              if not s.startswith(("d[", "d_hat[", "u["))]
+    states = [
+        i for i, s in enumerate(resp.output_labels) if not s.startswith(("d[", "d_hat[", "u["))
+    ]
     x = np.asarray(resp.outputs)[states][:, window]
     return np.abs(x).max(axis=1).tolist()
 
@@ -276,23 +298,40 @@ def _print_summary(report: dict[str, Any]) -> None:
         ("alpha", ", ".join(f"{a:g}" for a in report["alpha"])),
         ("margin of (14)", f"{report['margin']:+.4f}  (numpy, largest eigenvalue)"),
         ("certificate", "satisfies (14)" if report["certificate"]["feasible"] else "VIOLATES (14)"),
-        ("solver", f"{report['solver'].get('name')} {report['solver'].get('status')}, "
-                   f"{1e3 * report['design_time_s']:.1f} ms"),
+        (
+            "solver",
+            f"{report['solver'].get('name')} {report['solver'].get('status')}, "
+            f"{1e3 * report['design_time_s']:.1f} ms",
+        ),
         ("K", np.array2string(np.array(report["K"]), precision=4, separator=", ")),
         ("L", np.array2string(np.array(report["L"]), precision=4, separator=", ")),
-        ("eig(W + LBV)", ", ".join(f"{re:.3f}{im:+.3f}j" for re, im in
-                                   report["observer_eigenvalues"])),
+        (
+            "eig(W + LBV)",
+            ", ".join(f"{re:.3f}{im:+.3f}j" for re, im in report["observer_eigenvalues"]),
+        ),
     ]
     if "steady_state_error" in report:
         sse = report["steady_state_error"]
         lo, hi = sse["window_s"]
-        for key, label in (("dobc", "DOBC"), ("without_compensation", "u = Kx only"),
-                           ("paper_printed_gains", "paper's gains")):
+        for key, label in (
+            ("dobc", "DOBC"),
+            ("without_compensation", "u = Kx only"),
+            ("paper_printed_gains", "paper's gains"),
+        ):
             if key in sse:
-                rows.append((f"max|x| on [{lo:g}, {hi:g}] s, {label}",
-                             ", ".join(f"{v:.2e}" for v in sse[key])))
-        rows.append(("simulation", f"{report['simulation']['message']} "
-                                   f"({1e3 * report['simulation']['time_s']:.0f} ms)"))
+                rows.append(
+                    (
+                        f"max|x| on [{lo:g}, {hi:g}] s, {label}",
+                        ", ".join(f"{v:.2e}" for v in sse[key]),
+                    )
+                )
+        rows.append(
+            (
+                "simulation",
+                f"{report['simulation']['message']} "
+                f"({1e3 * report['simulation']['time_s']:.0f} ms)",
+            )
+        )
     width = max(len(name) for name, _ in rows)
     for name, value in rows:
         lines = str(value).splitlines() or [""]

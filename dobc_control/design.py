@@ -118,8 +118,13 @@ class ControllerObserver:
         d_hat_labels = [f"d_hat[{j}]" for j in range(m)]
         feedthrough = np.hstack([K, -np.eye(m) if compensate else np.zeros((m, m))])
         controller = PicklableStateSpace(
-            np.zeros((0, 0)), np.zeros((0, n + m)), np.zeros((m, 0)), feedthrough,
-            inputs=x_labels + d_hat_labels, outputs=u_labels, name="dobc_controller",
+            np.zeros((0, 0)),
+            np.zeros((0, n + m)),
+            np.zeros((m, 0)),
+            feedthrough,
+            inputs=x_labels + d_hat_labels,
+            outputs=u_labels,
+            name="dobc_controller",
         )
         A, Ad, B, W, V = data.A, data.Ad, data.B, data.W, data.V
         error = W + L @ B @ V
@@ -133,39 +138,54 @@ class ControllerObserver:
             states=[f"sigma[{i}]" for i in range(q)],
             name="disturbance_observer",
         )
-        return cls(controller=controller, observer=observer, K=K, L=L,
-                   compensate=compensate, **metadata)
+        return cls(
+            controller=controller, observer=observer, K=K, L=L, compensate=compensate, **metadata
+        )
 
     def without_compensation(self) -> ControllerObserver:
         """The same K and observer with u = K x (the baseline that ignores d_hat)."""
         m = self.K.shape[0]
         controller = PicklableStateSpace(
-            self.controller.A, self.controller.B, self.controller.C,
+            self.controller.A,
+            self.controller.B,
+            self.controller.C,
             np.hstack([self.K, np.zeros((m, m))]),
-            inputs=self.controller.input_labels, outputs=self.controller.output_labels,
+            inputs=self.controller.input_labels,
+            outputs=self.controller.output_labels,
             name="state_feedback",
         )
         return replace(self, controller=controller, compensate=False)
 
     def __str__(self) -> str:
-        lines = ["ControllerObserver (DOBC, Theorem 1)" + ("" if self.compensate else
-                 ", without compensation u_c")]
+        lines = [
+            "ControllerObserver (DOBC, Theorem 1)"
+            + ("" if self.compensate else ", without compensation u_c")
+        ]
         if self.alpha is not None:
             lines.append("alpha = (" + ", ".join(f"{a:.4g}" for a in self.alpha) + ")")
         if self.margin is not None:
             lines.append(f"margin (largest eigenvalue of (14), numpy) = {self.margin:+.6g}")
         if self.solver:
             keys = ("name", "status", "t", "time")
-            lines.append("solver: " + ", ".join(
-                f"{k}={_fmt(self.solver[k])}" for k in keys if k in self.solver))
-        lines += ["K =", _indent(self.K), "L =", _indent(self.L),
-                  "eig(W + L B V) = " + _fmt(np.linalg.eigvals(self.observer.A))]
+            lines.append(
+                "solver: "
+                + ", ".join(f"{k}={_fmt(self.solver[k])}" for k in keys if k in self.solver)
+            )
+        lines += [
+            "K =",
+            _indent(self.K),
+            "L =",
+            _indent(self.L),
+            "eig(W + L B V) = " + _fmt(np.linalg.eigvals(self.observer.A)),
+        ]
         return "\n".join(lines)
 
     def __repr__(self) -> str:
         margin = "None" if self.margin is None else f"{self.margin:.4g}"
-        return (f"<ControllerObserver n={self.K.shape[1]} m={self.K.shape[0]} "
-                f"q={self.L.shape[0]} margin={margin} compensate={self.compensate}>")
+        return (
+            f"<ControllerObserver n={self.K.shape[1]} m={self.K.shape[0]} "
+            f"q={self.L.shape[0]} margin={margin} compensate={self.compensate}>"
+        )
 
 
 def dobc_design(
@@ -273,9 +293,16 @@ def dobc_design(
     report = solved.verified()
     _check_observer_decay(data, report, decay, solved)
     return ControllerObserver.from_gains(
-        plant, exo, report.K, report.L, compensate=compensate,
-        alpha=alpha_value, margin=report.max_eig, certificate=solved.certificate,
-        report=report, solver=solved.info,
+        plant,
+        exo,
+        report.K,
+        report.L,
+        compensate=compensate,
+        alpha=alpha_value,
+        margin=report.max_eig,
+        certificate=solved.certificate,
+        report=report,
+        solver=solved.info,
     )
 
 
@@ -325,17 +352,25 @@ class _Solved:
         """The numpy check of the certificate; raises unless it certifies (14)."""
         status, t = self.info.get("status", ""), self.info.get("t")
         if self.certificate is None:
-            raise InfeasibleLMIError("the solver returned no solution of (14)",
-                                     status=status, t=t, alpha=self.alpha)
+            raise InfeasibleLMIError(
+                "the solver returned no solution of (14)", status=status, t=t, alpha=self.alpha
+            )
         if not t < 0:
-            raise InfeasibleLMIError("LMI (14) is infeasible: the best level t of M <= t I is "
-                                     "not negative", status=status, t=t, alpha=self.alpha)
+            raise InfeasibleLMIError(
+                "LMI (14) is infeasible: the best level t of M <= t I is not negative",
+                status=status,
+                t=t,
+                alpha=self.alpha,
+            )
         report = check_certificate(self.data, self.alpha, self.certificate)
         if not report.feasible:
             raise InfeasibleLMIError(
                 "the solver's solution fails the independent check of (14) (largest eigenvalue "
                 f"{report.max_eig:+.3g}; violated: {', '.join(report.violated_blocks) or 'none'})",
-                status=status, t=t, alpha=self.alpha)
+                status=status,
+                t=t,
+                alpha=self.alpha,
+            )
         return report
 
 
@@ -349,8 +384,11 @@ def _check_observer_decay(
     if slowest >= -decay * (1 - 1e-6):
         raise InfeasibleLMIError(
             f"the solution's observer W + L B V has a mode at real part {slowest:.6g}, not below "
-            f"-observer_decay = {-decay:g}", status=solved.info.get("status", ""),
-            t=solved.info.get("t"), alpha=solved.alpha)
+            f"-observer_decay = {-decay:g}",
+            status=solved.info.get("status", ""),
+            t=solved.info.get("t"),
+            alpha=solved.alpha,
+        )
 
 
 def _solve_theorem1(
@@ -359,15 +397,19 @@ def _solve_theorem1(
     start = time.perf_counter()
     options = dict(options)
     decay = options.pop("observer_decay", 0.0)
-    model = build_theorem1_problem(data, alpha, bound=bound, observer_decay=decay)
+    normalised = options.pop("normalised", False)
+    model = build_theorem1_problem(
+        data, alpha, bound=bound, observer_decay=decay, normalised=normalised
+    )
     built = time.perf_counter()
     info: dict[str, Any] = {"name": solver, "build_time": built - start}
     if solver == "clarabel":
         from .lmi.clarabel import solve_with_clarabel
 
         result = solve_with_clarabel(model.problem, **options)
-        info.update(status=result.status, iterations=result.iterations,
-                    solve_time=result.solve_time)
+        info.update(
+            status=result.status, iterations=result.iterations, solve_time=result.solve_time
+        )
         ok = result.status in ("Solved", "AlmostSolved")
     else:
         ok = _solve_with_picos(model.problem, solver, options, info)
@@ -409,12 +451,14 @@ def _search_alpha(
     options: dict[str, Any],
     box: tuple[float, float],
 ) -> tuple[Alpha, _Solved, dict[str, Any]]:
-    """Remark 2's search: a compass search in log10(alpha) for the smallest level t.
+    """Remark 2's search: a compass search in log10(alpha) for the smallest normalised level t.
 
-    Starts at alpha = (1, 1, 1, 1) (clipped to the box), tries the eight moves of +-step along
-    each log10(alpha_i), takes the best improvement, and halves the step when none improves,
-    from a step of one decade down to 1/8 of a decade. The level t is informative on both sides
-    of feasibility, so the search descends from an infeasible start towards feasible alphas.
+    Each alpha is solved in the normalised form of (14) (a congruence with the same feasible set
+    whose constant blocks are -I), so that the levels t of different alphas compare. Starts at
+    alpha = (1, 1, 1, 1) (clipped to the box), tries the eight moves of +-step along each
+    log10(alpha_i), takes the best improvement, and halves the step when none improves, from a
+    step of one decade down to 1/8 of a decade. The level t is informative on both sides of
+    feasibility, so the search descends from an infeasible start towards feasible alphas.
     """
     lo, hi = (math.log10(float(b)) for b in box)
     if not (math.isfinite(lo) and math.isfinite(hi) and lo < hi):
@@ -424,7 +468,9 @@ def _search_alpha(
     def solve_at(point: tuple[float, ...]) -> _Solved:
         if point not in cache:
             alpha = tuple(10.0**c for c in point)
-            cache[point] = _solve_theorem1(data, alpha, solver, bound, options)  # type: ignore[arg-type]
+            cache[point] = _solve_theorem1(  # type: ignore[arg-type]
+                data, alpha, solver, bound, {**options, "normalised": True}
+            )
         return cache[point]
 
     current = tuple(min(max(0.0, lo), hi) for _ in range(4))
@@ -453,7 +499,9 @@ def _search_alpha(
         raise InfeasibleLMIError(
             f"LMI (14) is infeasible for every alpha the search tried in the box "
             f"[{box[0]:g}, {box[1]:g}]^4 ({len(cache)} solves)",
-            status=best.info.get("status", ""), t=best.info.get("t"), alpha=best.alpha,
+            status=best.info.get("status", ""),
+            t=best.info.get("t"),
+            alpha=best.alpha,
         )
     return best.alpha, best, log
 

@@ -71,9 +71,15 @@ def plot_compensation(
     fig = Figure(figsize=(7.0, 2.2 * len(labels)), layout="constrained")
     axes = fig.subplots(len(labels), 1, sharex=True, squeeze=False)[:, 0]
     for ax, label, unit in zip(axes, labels, units, strict=True):
-        ax.plot(with_compensation.time, _series(with_compensation, label), label="DOBC u = Kx - d_hat")
-        ax.plot(without_compensation.time, _series(without_compensation, label), "--",
-                label="u = Kx only")
+        ax.plot(
+            with_compensation.time, _series(with_compensation, label), label="DOBC u = Kx - d_hat"
+        )
+        ax.plot(
+            without_compensation.time,
+            _series(without_compensation, label),
+            "--",
+            label="u = Kx only",
+        )
         ax.set_ylabel(f"{label} [{unit}]" if unit else label)
         ax.grid(True, alpha=0.3)
     axes[0].legend()

@@ -18,8 +18,8 @@ __all__ = [
     "DiagonalSinusoidUncertainty",
     "PiecewiseConstantUncertainty",
     "SinusoidalDelay",
-    "SmoothRandomUncertainty",
     "SmoothRandomDelay",
+    "SmoothRandomUncertainty",
 ]
 
 
@@ -98,10 +98,16 @@ class DiagonalSinusoidUncertainty:
     def __post_init__(self) -> None:
         amplitudes = tuple(float(a) for a in np.atleast_1d(self.amplitudes))
         k = len(amplitudes)
-        omegas = tuple(float(w) for w in np.atleast_1d(self.omegas)) if len(self.omegas) else (
-            (1.0,) * k)
-        phases = tuple(float(p) for p in np.atleast_1d(self.phases)) if len(self.phases) else (
-            (0.0,) * k)
+        omegas = (
+            tuple(float(w) for w in np.atleast_1d(self.omegas))
+            if len(self.omegas)
+            else ((1.0,) * k)
+        )
+        phases = (
+            tuple(float(p) for p in np.atleast_1d(self.phases))
+            if len(self.phases)
+            else ((0.0,) * k)
+        )
         if len(omegas) != k or len(phases) != k:
             raise ValueError(
                 f"amplitudes, omegas and phases must have the same length; got {k}, "
@@ -128,8 +134,10 @@ class DiagonalSinusoidUncertainty:
         return F
 
     def __repr__(self) -> str:
-        terms = [f"{a:g} sin({w:g} t + {p:.3g})" for a, w, p in
-                 zip(self.amplitudes, self.omegas, self.phases, strict=True)]
+        terms = [
+            f"{a:g} sin({w:g} t + {p:.3g})"
+            for a, w, p in zip(self.amplitudes, self.omegas, self.phases, strict=True)
+        ]
         return "diag(" + ", ".join(terms) + ")"
 
 
@@ -165,7 +173,8 @@ class SmoothRandomUncertainty:
     def __call__(self, t: float) -> NDArray:
         c, s = np.cos(self.omegas * t), np.sin(self.omegas * t)
         return np.tensordot(c, self.coefficients[:, 0], 1) + np.tensordot(
-            s, self.coefficients[:, 1], 1)
+            s, self.coefficients[:, 1], 1
+        )
 
 
 @dataclass(frozen=True)
@@ -217,8 +226,9 @@ class SmoothRandomDelay:
         amplitude = rng.uniform(0.0, 0.5) * self.tau_max
         centre = rng.uniform(amplitude, self.tau_max - amplitude)
         omega = self.tau_rate / amplitude * rng.uniform(0.2, 1.0) if amplitude > 0 else 0.0
-        object.__setattr__(self, "profile", SinusoidalDelay(
-            centre, amplitude, omega, rng.uniform(0, 2 * np.pi)))
+        object.__setattr__(
+            self, "profile", SinusoidalDelay(centre, amplitude, omega, rng.uniform(0, 2 * np.pi))
+        )
 
     def __call__(self, t: float) -> float:
         return self.profile(t)
@@ -228,11 +238,15 @@ class SmoothRandomDelay:
 
 
 def diagonal_from_sequences(
-    amplitudes: Sequence[float], omegas: Sequence[float] | None = None,
-    phases: Sequence[float] | None = None, shape: ArrayLike | None = None,
+    amplitudes: Sequence[float],
+    omegas: Sequence[float] | None = None,
+    phases: Sequence[float] | None = None,
+    shape: ArrayLike | None = None,
 ) -> DiagonalSinusoidUncertainty:
     """Build a :class:`DiagonalSinusoidUncertainty` from lists (as read from a spec file)."""
     return DiagonalSinusoidUncertainty(
-        tuple(amplitudes), tuple(omegas or ()), tuple(phases or ()),
+        tuple(amplitudes),
+        tuple(omegas or ()),
+        tuple(phases or ()),
         None if shape is None else tuple(np.asarray(shape, dtype=int)),
     )

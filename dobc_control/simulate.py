@@ -1,4 +1,4 @@
-"""The paper's closed loop, stepped by :func:`~dobc_control.dde.solve_dde`, as TimeResponseData.
+r"""The paper's closed loop, stepped by :func:`~dobc_control.dde.solve_dde`, as TimeResponseData.
 
 The loop joins plant (1) with its true delay tau(t) and uncertainty F(t), the exosystem (6), the
 observer (8) on the nominal matrices, and the control (11)-(13). Its state is
@@ -6,10 +6,10 @@ z = [x, xi, sigma] (xi is dropped when the disturbance is given as a signal):
 
 .. math::
 
-    \\dot x &= (A + D F E_1) x + (A_d + D F E_2) x(t-\\tau) + B(u + d),\\\\
-    \\dot \\xi &= W \\xi, \\qquad d = V \\xi,\\\\
-    \\dot \\varsigma &= (W + LBV)(\\varsigma - Lx) + L(Ax + A_d x(t-\\tau) + Bu),\\\\
-    u &= K x - \\hat d, \\qquad \\hat d = V(\\varsigma - L x).
+    \dot x &= (A + D F E_1) x + (A_d + D F E_2) x(t-\tau) + B(u + d),\\
+    \dot \xi &= W \xi, \qquad d = V \xi,\\
+    \dot \varsigma &= (W + LBV)(\varsigma - Lx) + L(Ax + A_d x(t-\tau) + Bu),\\
+    u &= K x - \hat d, \qquad \hat d = V(\varsigma - L x).
 """
 
 from __future__ import annotations
@@ -133,9 +133,22 @@ def closed_loop(
         labels = list(plant.state_labels)
     labels += [f"sigma[{i}]" for i in range(q)]
     return ClosedLoop(
-        M0=M0, M1=M1, Bd=Bd, Dunc=plant.Dunc, E1=plant.E1, E2=plant.E2, F=plant.F,
-        K=K, L=L, V=V, n=n, m=m, q=q, exo_in_state=exo_in_state,
-        compensate=design.compensate, state_labels=tuple(labels),
+        M0=M0,
+        M1=M1,
+        Bd=Bd,
+        Dunc=plant.Dunc,
+        E1=plant.E1,
+        E2=plant.E2,
+        F=plant.F,
+        K=K,
+        L=L,
+        V=V,
+        n=n,
+        m=m,
+        q=q,
+        exo_in_state=exo_in_state,
+        compensate=design.compensate,
+        state_labels=tuple(labels),
     )
 
 
@@ -155,7 +168,7 @@ def simulate(
     rtol: float = 1e-6,
     atol: float = 1e-9,
 ) -> ct.TimeResponseData:
-    r"""Simulate the closed loop with the plant's true delay ``plant.tau`` and uncertainty ``plant.F``.
+    r"""Simulate the closed loop with the plant's true delay ``plant.tau`` and uncertainty ``F``.
 
     Parameters
     ----------
@@ -220,12 +233,18 @@ def simulate(
     tail = np.concatenate([xi0, sigma0]) if disturbance is None else sigma0
     past = _history(history, x0, tail)
     if t_eval is None:
-        t_eval = np.linspace(0.0, T, int(round(100 * T)) + 1)
+        t_eval = np.linspace(0.0, T, round(100 * T) + 1)
     d_signal = None
     if disturbance is not None:
         d_signal = _checked_signal(disturbance, m)
     sol = solve_dde(
-        loop.rhs(d_signal), (0.0, T), past, plant.tau, rtol=rtol, atol=atol, t_eval=t_eval,
+        loop.rhs(d_signal),
+        (0.0, T),
+        past,
+        plant.tau,
+        rtol=rtol,
+        atol=atol,
+        t_eval=t_eval,
         **({"tau_max": plant.tau_max} if callable(plant.tau) else {}),
     )
     return _response(loop, sol, d_signal, plant, design)
@@ -273,8 +292,11 @@ def _checked_signal(disturbance, m: int):
 def _response(loop: ClosedLoop, sol, d_signal, plant, design) -> ct.TimeResponseData:
     t = np.asarray(sol.t)
     z = np.asarray(sol.y).reshape(loop.size, t.size)
-    d = None if d_signal is None else np.column_stack([d_signal(ti) for ti in t]).reshape(
-        loop.m, t.size)
+    d = (
+        None
+        if d_signal is None
+        else np.column_stack([d_signal(ti) for ti in t]).reshape(loop.m, t.size)
+    )
     s = loop.signals(z, d)
     outputs = np.vstack([s["x"], s["d"], s["d_hat"], s["u"]])
     m = loop.m
@@ -286,7 +308,15 @@ def _response(loop: ClosedLoop, sol, d_signal, plant, design) -> ct.TimeResponse
     )
     title = "DOBC closed loop" + ("" if design.compensate else " without compensation")
     return ct.TimeResponseData(
-        t, outputs, z, inputs=None, issiso=False, output_labels=labels,
-        state_labels=list(loop.state_labels), title=title, sysname=plant.name,
-        success=bool(sol.success), message=str(sol.message),
+        t,
+        outputs,
+        z,
+        inputs=None,
+        issiso=False,
+        output_labels=labels,
+        state_labels=list(loop.state_labels),
+        title=title,
+        sysname=plant.name,
+        success=bool(sol.success),
+        message=str(sol.message),
     )

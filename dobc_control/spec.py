@@ -35,7 +35,7 @@ Format (every table but ``[plant]`` and ``[exosystem]`` is optional)::
     dhat0 = [0.0]                  # or xi_hat0 = [...]
     rtol = 1e-6
     delay = { kind = "sinusoid", mean = 0.5, amplitude = 0.5, omega = 1.0 }   # or "constant", value
-    uncertainty = { kind = "diagonal", amplitudes = [0.5, 0.5], omegas = [1, 1], phases = [0, 1.57] }
+    uncertainty = { kind = "diagonal", amplitudes = [0.5, 0.5], phases = [0, 1.57] }
     # or { kind = "zero" } or { kind = "constant", F = [[...]] }
 """
 
@@ -73,8 +73,19 @@ class Spec:
     simulation: dict[str, Any] | None = None
 
 
-_PLANT_KEYS = {"A", "B", "Ad", "Dunc", "E1", "E2", "tau_max", "tau_rate", "states", "inputs",
-               "name"}
+_PLANT_KEYS = {
+    "A",
+    "B",
+    "Ad",
+    "Dunc",
+    "E1",
+    "E2",
+    "tau_max",
+    "tau_rate",
+    "states",
+    "inputs",
+    "name",
+}
 _DESIGN_KEYS = {"alpha", "observer_decay", "solver", "bound"}
 _SIM_KEYS = {"T", "x0", "xi0", "d0", "dhat0", "xi_hat0", "rtol", "atol", "delay", "uncertainty"}
 
@@ -240,8 +251,9 @@ def _exosystem(table: dict, inputs: int) -> ExosystemDisturbance:
         if omegas is None:
             raise SpecError("spec: missing field exosystem.omegas (for kind = 'harmonics')")
         constant = bool(table.get("constant", False))
-        return _build("exosystem", lambda: ExosystemDisturbance.harmonics(
-            omegas, outputs, constant=constant))
+        return _build(
+            "exosystem", lambda: ExosystemDisturbance.harmonics(omegas, outputs, constant=constant)
+        )
     raise SpecError(
         f"spec: exosystem.kind must be 'constant', 'harmonic' or 'harmonics'; got {kind!r}"
     )
@@ -285,8 +297,10 @@ def _delay(table: Any):
         args = {k: _number(table, k, where) for k in ("mean", "amplitude", "omega", "phase")}
         if args["mean"] is None:
             raise SpecError(f"spec: missing field {where}.mean")
-        return _build("simulation.delay", lambda: SinusoidalDelay(
-            **{k: v for k, v in args.items() if v is not None}))
+        return _build(
+            "simulation.delay",
+            lambda: SinusoidalDelay(**{k: v for k, v in args.items() if v is not None}),
+        )
     raise SpecError(f"spec: {where}.kind must be 'constant' or 'sinusoid'; got {kind!r}")
 
 
@@ -309,9 +323,15 @@ def _uncertainty(table: Any):
             raise SpecError(f"spec: missing field {where}.amplitudes")
         omegas, phases = _vector(table, "omegas", where), _vector(table, "phases", where)
         shape = _vector(table, "shape", where)
-        return _build(where, lambda: diagonal_from_sequences(
-            amplitudes, None if omegas is None else list(omegas),
-            None if phases is None else list(phases), shape))
+        return _build(
+            where,
+            lambda: diagonal_from_sequences(
+                amplitudes,
+                None if omegas is None else list(omegas),
+                None if phases is None else list(phases),
+                shape,
+            ),
+        )
     raise SpecError(f"spec: {where}.kind must be 'zero', 'constant' or 'diagonal'; got {kind!r}")
 
 

@@ -199,8 +199,10 @@ class UncertainDelaySystem(PicklableStateSpace):
     @property
     def has_uncertainty(self) -> bool:
         """True when the structure (3) is non-trivial."""
-        return self.Dunc.size > 0 and bool(np.any(self.Dunc)) and bool(
-            np.any(self.E1) or np.any(self.E2)
+        return (
+            self.Dunc.size > 0
+            and bool(np.any(self.Dunc))
+            and bool(np.any(self.E1) or np.any(self.E2))
         )
 
     def delay(self, t: float) -> float:
@@ -322,7 +324,7 @@ class ExosystemDisturbance(PicklableStateSpace):
         return self.C
 
     def _rebuild_arguments(self) -> tuple[tuple, dict[str, Any]]:
-        args, kwargs = super()._rebuild_arguments()
+        _args, kwargs = super()._rebuild_arguments()
         kwargs.pop("inputs")
         return (self.W, self.V), kwargs
 
@@ -371,7 +373,9 @@ class ExosystemDisturbance(PicklableStateSpace):
         """
         freqs = np.atleast_1d(np.asarray(omegas, dtype=float))
         if freqs.ndim != 1 or freqs.size == 0 or not np.all(np.isfinite(freqs)):
-            raise ValueError(f"omegas must be a non-empty sequence of finite numbers; got {omegas!r}")
+            raise ValueError(
+                f"omegas must be a non-empty sequence of finite numbers; got {omegas!r}"
+            )
         if np.any(freqs <= 0):
             raise ValueError(f"omegas must be positive frequencies in rad/s; got {freqs.tolist()}")
         if np.unique(freqs).size != freqs.size:
@@ -470,7 +474,9 @@ def _checked_delay(
     try:
         values = np.array([float(tau(t)) for t in times])
     except Exception as exc:  # a user's function: report what failed, not where
-        raise ValueError(f"tau(t) must return a number for every t >= 0; it raised {exc!r}") from exc
+        raise ValueError(
+            f"tau(t) must return a number for every t >= 0; it raised {exc!r}"
+        ) from exc
     if not np.all(np.isfinite(values)):
         raise ValueError("tau(t) must be finite on [0, 20]")
     if values.min() < -_TOL or values.max() > tau_max + _TOL:
@@ -501,7 +507,9 @@ def _checked_uncertainty(
     try:
         values = np.array([np.asarray(F(t), dtype=float) for t in times])
     except Exception as exc:
-        raise ValueError(f"F(t) must return a ({p}, {r}) matrix for every t; it raised {exc!r}") from exc
+        raise ValueError(
+            f"F(t) must return a ({p}, {r}) matrix for every t; it raised {exc!r}"
+        ) from exc
     if values.shape[1:] != (p, r):
         raise ValueError(f"F(t) must return a ({p}, {r}) matrix; got shape {values.shape[1:]}")
     if not np.all(np.isfinite(values)):
@@ -543,7 +551,9 @@ def _exosystem_list(exosystems: Sequence[Any]) -> list[ExosystemDisturbance]:
         raise ValueError("exosystems: give at least one ExosystemDisturbance")
     for k, exo in enumerate(exosystems):
         if not isinstance(exo, ExosystemDisturbance):
-            raise ValueError(f"exosystems[{k}] must be an ExosystemDisturbance; got {type(exo).__name__}")
+            raise ValueError(
+                f"exosystems[{k}] must be an ExosystemDisturbance; got {type(exo).__name__}"
+            )
     return list(exosystems)
 
 

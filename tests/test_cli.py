@@ -32,8 +32,12 @@ def demo_report(tmp_path_factory):
 
 def test_demo_writes_the_papers_figures_and_report(demo_report):
     out, report = demo_report
-    for name in ("fig1_states.png", "fig2_d1_estimate.png", "fig3_d2_estimate.png",
-                 "compensation_comparison.png"):
+    for name in (
+        "fig1_states.png",
+        "fig2_d1_estimate.png",
+        "fig3_d2_estimate.png",
+        "compensation_comparison.png",
+    ):
         assert (out / name).stat().st_size > 10_000
     assert report["certificate"]["feasible"] and report["margin"] < 0
     printed = report["paper_printed_certificate"]
@@ -98,17 +102,21 @@ kind = "constant"
     [
         ("[plant\nA = 1", "is not valid TOML"),
         (BASE.replace("A = [[-1, 0], [0, -2]]", "A = [[-1, 0], [0]]"), "plant.A is ragged"),
-        (BASE.replace("A = [[-1, 0], [0, -2]]", 'A = [[-1, "a"], [0, -2]]'),
-         "plant.A must hold numbers only"),
+        (
+            BASE.replace("A = [[-1, 0], [0, -2]]", 'A = [[-1, "a"], [0, -2]]'),
+            "plant.A must hold numbers only",
+        ),
         (BASE.replace("B = [[1], [1]]\n", ""), "missing field plant.B"),
         (BASE.replace("tau_rate = 0.5", "tau_rate = 1.0"), "tau_rate must satisfy"),
         (BASE.replace('kind = "constant"', 'kind = "chirp"'), "exosystem.kind must be"),
         (BASE + "[design]\nalpha = [1, 1]\n", "design.alpha must be four positive"),
         (BASE + "[design]\ncolour = 1\n", "unknown field design.colour"),
         (BASE + "[simulation]\nT = 5\n", "missing field simulation.x0"),
-        (BASE + "[simulation]\nx0 = [0, 0]\nxi0 = [0]\n"
-         "delay = { kind = \"exec\", code = \"1\" }\n", "simulation.delay.kind must be"),
-        (BASE.replace("[exosystem]\nkind = \"constant\"\n", ""), "missing table [exosystem]"),
+        (
+            BASE + '[simulation]\nx0 = [0, 0]\nxi0 = [0]\ndelay = { kind = "exec", code = "1" }\n',
+            "simulation.delay.kind must be",
+        ),
+        (BASE.replace('[exosystem]\nkind = "constant"\n', ""), "missing table [exosystem]"),
     ],
 )
 def test_bad_specs_give_one_line_and_status_2(tmp_path, capsys, text, pattern):
@@ -121,7 +129,8 @@ def test_bad_specs_give_one_line_and_status_2(tmp_path, capsys, text, pattern):
 
 def test_infeasible_spec_is_reported_not_raised(tmp_path, capsys):
     text = BASE.replace("A = [[-1, 0], [0, -2]]", "A = [[1, 0], [0, -2]]").replace(
-        "B = [[1], [1]]", "B = [[0], [1]]")
+        "B = [[1], [1]]", "B = [[0], [1]]"
+    )
     spec = tmp_path / "spec.toml"
     spec.write_text(text)
     assert main(["design", str(spec), "--out", str(tmp_path / "out"), "--quiet"]) == 2

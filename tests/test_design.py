@@ -32,12 +32,22 @@ def test_fighter_design_is_certified(models, design):
     report = dc.verify_certificate(plant, exo, design.certificate, design.alpha)
     assert report.feasible and report.max_eig < 0
     assert report.max_eig == pytest.approx(design.margin)
-    assert set(design.certificate) == {"X", "P1_bar", "P2", "H", "Y", "Q1_bar", "Q2_bar",
-                                       "Q3_bar", "Q4_bar"}
+    assert set(design.certificate) == {
+        "X",
+        "P1_bar",
+        "P2",
+        "H",
+        "Y",
+        "Q1_bar",
+        "Q2_bar",
+        "Q3_bar",
+        "Q4_bar",
+    }
     X, Y = design.certificate["X"], design.certificate["Y"]
     np.testing.assert_allclose(design.K @ X, Y, atol=1e-8 * np.abs(Y).max())
-    np.testing.assert_allclose(design.certificate["P2"] @ design.L, design.certificate["H"],
-                               atol=1e-10)
+    np.testing.assert_allclose(
+        design.certificate["P2"] @ design.L, design.certificate["H"], atol=1e-10
+    )
 
 
 def test_lyapunov_consequences_of_the_certificate(models, design):
@@ -81,8 +91,17 @@ def test_clarabel_and_cvxopt_reach_the_same_level(models):
 
 
 def test_raw_matrix_form_matches_model_form(models, design):
-    raw = dc.dobc_design(fighter.A, fighter.B, fighter.AD, fighter.W, fighter.V,
-                         Dunc=fighter.DUNC, E1=fighter.E1, E2=fighter.E2, tau_rate=0.5)
+    raw = dc.dobc_design(
+        fighter.A,
+        fighter.B,
+        fighter.AD,
+        fighter.W,
+        fighter.V,
+        Dunc=fighter.DUNC,
+        E1=fighter.E1,
+        E2=fighter.E2,
+        tau_rate=0.5,
+    )
     assert raw.margin == pytest.approx(design.margin, abs=1e-6)
 
 
@@ -94,8 +113,9 @@ def test_observer_decay_places_the_observer(models):
 
 
 def test_uncontrollable_unstable_mode_is_infeasible():
-    plant = dc.UncertainDelaySystem(np.diag([1.0, -1.0]), [[0.0], [1.0]], Ad=0.1 * np.eye(2),
-                                    tau_max=1.0, tau_rate=0.2)
+    plant = dc.UncertainDelaySystem(
+        np.diag([1.0, -1.0]), [[0.0], [1.0]], Ad=0.1 * np.eye(2), tau_max=1.0, tau_rate=0.2
+    )
     with pytest.raises(dc.InfeasibleLMIError) as info:
         dc.dobc_design(plant, dc.ExosystemDisturbance.constant())
     assert info.value.status == "Solved"
@@ -107,8 +127,9 @@ def test_uncontrollable_unstable_mode_is_infeasible():
 
 def test_undetectable_exosystem_is_refused():
     plant = dc.UncertainDelaySystem(-np.eye(2), [[1.0], [0.0]], tau_max=1.0)
-    exo = dc.ExosystemDisturbance.combine(dc.ExosystemDisturbance.harmonic(1.0),
-                                          dc.ExosystemDisturbance([[0.0]], [[0.0]]))
+    exo = dc.ExosystemDisturbance.combine(
+        dc.ExosystemDisturbance.harmonic(1.0), dc.ExosystemDisturbance([[0.0]], [[0.0]])
+    )
     with pytest.raises(ValueError, match="not observable through B V"):
         dc.dobc_design(plant, exo)
 
@@ -161,8 +182,10 @@ def test_pair_unpacks_prints_and_pickles(models, design):
     assert isinstance(controller, ct.StateSpace) and isinstance(observer, ct.StateSpace)
     assert len(design) == 2 and design[1] is observer
     np.testing.assert_allclose(controller.D, np.hstack([design.K, -np.eye(2)]))
-    np.testing.assert_allclose(np.sort_complex(ct.poles(observer)),
-                               np.sort_complex(np.linalg.eigvals(design.observer_error_matrix)))
+    np.testing.assert_allclose(
+        np.sort_complex(ct.poles(observer)),
+        np.sort_complex(np.linalg.eigvals(design.observer_error_matrix)),
+    )
     text = str(design)
     assert "margin" in text and "K =" in text and "eig(W + L B V)" in text
     clone = pickle.loads(pickle.dumps(design))
@@ -181,8 +204,9 @@ def test_observer_matches_eq8_at_a_point(models, design):
     expected = (W + L @ B @ V) @ (sigma - L @ x) + L @ (A @ x + Ad @ x_tau + B @ u)
     inputs = np.concatenate([x, x_tau, u])
     np.testing.assert_allclose(observer.A @ sigma + observer.B @ inputs, expected, atol=1e-12)
-    np.testing.assert_allclose(observer.C @ sigma + observer.D @ inputs, V @ (sigma - L @ x),
-                               atol=1e-12)
+    np.testing.assert_allclose(
+        observer.C @ sigma + observer.D @ inputs, V @ (sigma - L @ x), atol=1e-12
+    )
 
 
 def test_interconnected_delay_free_loop_has_the_separation_spectrum(models, design):
@@ -191,18 +215,38 @@ def test_interconnected_delay_free_loop_has_the_separation_spectrum(models, desi
     controller, observer = design
     n, m = 3, 2
     labels = plant.state_labels
-    nominal = ct.ss(plant.A + plant.Ad, np.hstack([plant.B, plant.B]), np.eye(n),
-                    np.zeros((n, 2 * m)), inputs=[*plant.input_labels, "d[0]", "d[1]"],
-                    outputs=labels, name="nominal")
-    exo_ss = ct.ss(exo.W, np.zeros((3, 1)), exo.V, np.zeros((m, 1)), inputs=["dummy"],
-                   outputs=["d[0]", "d[1]"], name="exo")
-    observer_tau = ct.ss(observer.A, observer.B, observer.C, observer.D,
-                         inputs=observer.input_labels, outputs=observer.output_labels,
-                         name="observer")
+    nominal = ct.ss(
+        plant.A + plant.Ad,
+        np.hstack([plant.B, plant.B]),
+        np.eye(n),
+        np.zeros((n, 2 * m)),
+        inputs=[*plant.input_labels, "d[0]", "d[1]"],
+        outputs=labels,
+        name="nominal",
+    )
+    exo_ss = ct.ss(
+        exo.W,
+        np.zeros((3, 1)),
+        exo.V,
+        np.zeros((m, 1)),
+        inputs=["dummy"],
+        outputs=["d[0]", "d[1]"],
+        name="exo",
+    )
+    observer_tau = ct.ss(
+        observer.A,
+        observer.B,
+        observer.C,
+        observer.D,
+        inputs=observer.input_labels,
+        outputs=observer.output_labels,
+        name="observer",
+    )
     connections = [[f"observer.{s}_tau", f"nominal.{s}"] for s in labels]
     loop = ct.interconnect(
         [nominal, exo_ss, controller, observer_tau],
-        connections=connections + [
+        connections=[
+            *connections,
             *([f"observer.{s}", f"nominal.{s}"] for s in labels),
             *([f"dobc_controller.{s}", f"nominal.{s}"] for s in labels),
             *([f"nominal.{u}", f"dobc_controller.{u}"] for u in plant.input_labels),
@@ -210,15 +254,19 @@ def test_interconnected_delay_free_loop_has_the_separation_spectrum(models, desi
             *([f"dobc_controller.d_hat[{j}]", f"observer.d_hat[{j}]"] for j in range(m)),
             *([f"nominal.d[{j}]", f"exo.d[{j}]"] for j in range(m)),
         ],
-        inplist=["exo.dummy"], outlist=[f"nominal.{s}" for s in labels],
+        inplist=["exo.dummy"],
+        outlist=[f"nominal.{s}" for s in labels],
     )
-    expected = np.concatenate([
-        np.linalg.eigvals(plant.A + plant.Ad + plant.B @ design.K),
-        np.linalg.eigvals(design.observer_error_matrix),
-        np.linalg.eigvals(exo.W),
-    ])
-    np.testing.assert_allclose(np.sort_complex(ct.poles(loop)), np.sort_complex(expected),
-                               atol=1e-6)
+    expected = np.concatenate(
+        [
+            np.linalg.eigvals(plant.A + plant.Ad + plant.B @ design.K),
+            np.linalg.eigvals(design.observer_error_matrix),
+            np.linalg.eigvals(exo.W),
+        ]
+    )
+    np.testing.assert_allclose(
+        np.sort_complex(ct.poles(loop)), np.sort_complex(expected), atol=1e-6
+    )
 
 
 def test_from_gains_and_without_compensation(models):
@@ -255,11 +303,19 @@ def random_problem(draw):
     elif kind == "harmonic":
         exo = dc.ExosystemDisturbance.harmonic(draw(st.floats(0.2, 3.0)), outputs=m)
     else:
-        exo = dc.ExosystemDisturbance.harmonics([draw(st.floats(0.2, 3.0))], outputs=m,
-                                                constant=True)
+        exo = dc.ExosystemDisturbance.harmonics(
+            [draw(st.floats(0.2, 3.0))], outputs=m, constant=True
+        )
     plant = dc.UncertainDelaySystem(
-        A, B, Ad=Ad, Dunc=np.eye(n), E1=scale * rng.normal(size=(r, n)),
-        E2=scale * rng.normal(size=(r, n)), tau_max=1.0, tau_rate=draw(st.floats(0.0, 0.9)))
+        A,
+        B,
+        Ad=Ad,
+        Dunc=np.eye(n),
+        E1=scale * rng.normal(size=(r, n)),
+        E2=scale * rng.normal(size=(r, n)),
+        tau_max=1.0,
+        tau_rate=draw(st.floats(0.0, 0.9)),
+    )
     return plant, exo
 
 
@@ -287,3 +343,47 @@ def test_random_designs_saw_both_outcomes():
     if not OUTCOMES:
         pytest.skip("runs after test_random_designs_are_certified_or_refused")
     assert {"designed", "infeasible"} <= set(OUTCOMES)
+
+
+# -- the alpha search of Remark 2 -----------------------------------------------------------------
+
+
+def test_normalised_form_has_the_same_feasible_set(models):
+    """The congruence that scales blocks 5-7 keeps (14)'s verdict: its certificate passes (14)."""
+    data = Theorem1Data.from_models(*models)
+    model = build_theorem1_problem(data, (0.5, 2.0, 1.0, 3.0), normalised=True)
+    from dobc_control.lmi.clarabel import solve_with_clarabel
+
+    assert solve_with_clarabel(model.problem).status == "Solved"
+    assert model.level.value < 0
+    report = dc.verify_certificate(*models, model.certificate(), (0.5, 2.0, 1.0, 3.0))
+    assert report.feasible
+
+
+def test_alpha_search_finds_a_design_where_alpha_one_fails():
+    # The fighter with its uncertainty tripled: (14) at alpha = (1, 1, 1, 1) is infeasible.
+    plant = fighter.plant(E1=3 * fighter.E1, E2=3 * fighter.E2, F=None)
+    exo = fighter.exosystem()
+    with pytest.raises(dc.InfeasibleLMIError):
+        dc.dobc_design(plant, exo, alpha=(1, 1, 1, 1))
+    design = dc.dobc_design(plant, exo, alpha="search")
+    assert design.alpha != (1.0, 1.0, 1.0, 1.0)
+    report = dc.verify_certificate(plant, exo, design.certificate, design.alpha)
+    assert report.feasible and design.margin < 0
+    log = design.solver["search"]
+    assert log["solves"] == len(log["tried"]) and log["solves"] > 1
+    assert all(t is None or t >= 0 for alpha, t in log["tried"] if alpha == (1.0, 1.0, 1.0, 1.0))
+
+
+def test_alpha_search_refuses_when_nothing_in_the_box_works():
+    plant = dc.UncertainDelaySystem(
+        np.diag([1.0, -1.0]), [[0.0], [1.0]], Ad=0.1 * np.eye(2), tau_max=1.0, tau_rate=0.2
+    )
+    with pytest.raises(dc.InfeasibleLMIError, match="every alpha the search tried"):
+        dc.dobc_design(
+            plant, dc.ExosystemDisturbance.constant(), alpha="search", search_box=(0.1, 10.0)
+        )
+    with pytest.raises(ValueError, match="search_box must be"):
+        dc.dobc_design(
+            plant, dc.ExosystemDisturbance.constant(), alpha="search", search_box=(10.0, 0.1)
+        )

@@ -11,8 +11,9 @@ from dobc_control.examples import fighter
 
 
 def _plant(**overrides):
-    options = dict(Ad=fighter.AD, Dunc=fighter.DUNC, E1=fighter.E1, E2=fighter.E2,
-                   tau_max=1.0, tau_rate=0.5)
+    options = dict(
+        Ad=fighter.AD, Dunc=fighter.DUNC, E1=fighter.E1, E2=fighter.E2, tau_max=1.0, tau_rate=0.5
+    )
     options.update(overrides)
     return dc.UncertainDelaySystem(fighter.A, fighter.B, **options)
 
@@ -22,8 +23,9 @@ def test_plant_is_a_statespace_with_measured_states():
     assert isinstance(plant, ct.StateSpace)
     np.testing.assert_array_equal(plant.C, np.eye(3))
     np.testing.assert_array_equal(plant.D, np.zeros((3, 2)))
-    np.testing.assert_allclose(np.sort_complex(ct.poles(plant)),
-                               np.sort_complex(np.linalg.eigvals(fighter.A)))
+    np.testing.assert_allclose(
+        np.sort_complex(ct.poles(plant)), np.sort_complex(np.linalg.eigvals(fighter.A))
+    )
     assert plant.state_labels == fighter.STATE_NAMES
     assert plant.delay(0.0) == pytest.approx(0.5)
     assert plant.delay(np.pi / 2) == pytest.approx(1.0)
@@ -125,8 +127,7 @@ def test_harmonic_matches_eq7_and_generates_sinusoids():
     t = np.linspace(0, 5, 11)
     d = exo.disturbance(t, [0.3, 0.4])
     # xi' = W xi with xi(0) = (a, b): xi1(t) = a cos(w t) + b sin(w t).
-    np.testing.assert_allclose(d[0], 0.3 * np.cos(omega * t) + 0.4 * np.sin(omega * t),
-                               atol=1e-12)
+    np.testing.assert_allclose(d[0], 0.3 * np.cos(omega * t) + 0.4 * np.sin(omega * t), atol=1e-12)
 
 
 def test_harmonics_constant_combine_and_stack():
@@ -134,16 +135,19 @@ def test_harmonics_constant_combine_and_stack():
     assert exo.nstates == 2 * 5 and exo.noutputs == 2
     freqs = np.sort(np.abs(np.linalg.eigvals(exo.W).imag))
     np.testing.assert_allclose(np.unique(np.round(freqs, 12)), [0.0, 1.0, 3.0])
-    both = dc.ExosystemDisturbance.combine(dc.ExosystemDisturbance.constant(),
-                                           dc.ExosystemDisturbance.harmonic(2.0))
+    both = dc.ExosystemDisturbance.combine(
+        dc.ExosystemDisturbance.constant(), dc.ExosystemDisturbance.harmonic(2.0)
+    )
     t = np.array([0.0, 0.5, 1.0])
     np.testing.assert_allclose(both.disturbance(t, [1.0, 1.0, 0.0])[0], 1.0 + np.cos(2.0 * t))
-    stacked = dc.ExosystemDisturbance.stack(dc.ExosystemDisturbance.constant(),
-                                            dc.ExosystemDisturbance.harmonic(2.0))
+    stacked = dc.ExosystemDisturbance.stack(
+        dc.ExosystemDisturbance.constant(), dc.ExosystemDisturbance.harmonic(2.0)
+    )
     assert stacked.noutputs == 2 and stacked.nstates == 3
     with pytest.raises(ValueError, match=r"exosystems\[1\] has 2 outputs"):
-        dc.ExosystemDisturbance.combine(dc.ExosystemDisturbance.constant(),
-                                        dc.ExosystemDisturbance.constant(2))
+        dc.ExosystemDisturbance.combine(
+            dc.ExosystemDisturbance.constant(), dc.ExosystemDisturbance.constant(2)
+        )
 
 
 @pytest.mark.parametrize(

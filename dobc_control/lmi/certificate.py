@@ -68,8 +68,15 @@ def _certificate_matrices(data: Theorem1Data, certificate: Mapping[str, ArrayLik
     """Read and shape-check the nine matrices of a certificate."""
     n, m, q, _, _ = data.sizes
     expected = {
-        "X": (n, n), "P1_bar": (n, n), "P2": (q, q), "H": (q, n), "Y": (m, n),
-        "Q1_bar": (n, n), "Q2_bar": (n, n), "Q3_bar": (n, n), "Q4_bar": (n, q),
+        "X": (n, n),
+        "P1_bar": (n, n),
+        "P2": (q, q),
+        "H": (q, n),
+        "Y": (m, n),
+        "Q1_bar": (n, n),
+        "Q2_bar": (n, n),
+        "Q3_bar": (n, n),
+        "Q4_bar": (n, q),
     }
     if not isinstance(certificate, Mapping):
         raise ValueError(
@@ -98,7 +105,9 @@ def _certificate_matrices(data: Theorem1Data, certificate: Mapping[str, ArrayLik
 
 
 def lmi14_matrix(
-    data: Theorem1Data, alpha: tuple[float, float, float, float], certificate: Mapping[str, ArrayLike]
+    data: Theorem1Data,
+    alpha: tuple[float, float, float, float],
+    certificate: Mapping[str, ArrayLike],
 ) -> tuple[NDArray, list[slice]]:
     """The symmetric matrix of LMI (14) at the given unknowns, and the slices of its blocks.
 
@@ -135,20 +144,30 @@ def lmi14_matrix(
     L34 = Q3 + Q2.T
     L44 = Q3 + Q3.T
     upper = {
-        (0, 0): L11, (0, 1): L12, (0, 2): L13, (0, 3): L14,
-        (1, 1): L22, (1, 2): L23, (1, 3): L24,
-        (2, 2): L33, (2, 3): L34,
+        (0, 0): L11,
+        (0, 1): L12,
+        (0, 2): L13,
+        (0, 3): L14,
+        (1, 1): L22,
+        (1, 2): L23,
+        (1, 3): L24,
+        (2, 2): L33,
+        (2, 3): L34,
         (3, 3): L44,
     }
     sizes = [n, q, n, n]
     if data.has_uncertainty:
         sizes += [r, p, r]
-        upper.update({
-            (0, 4): X @ E1.T, (1, 5): H @ D, (2, 6): X @ E2.T,
-            (4, 4): -np.eye(r) / (1 / a1 + 1 / a3),
-            (5, 5): -np.eye(p) / (a3 + a4),
-            (6, 6): -np.eye(r) / (1 / a2 + 1 / a4),
-        })
+        upper.update(
+            {
+                (0, 4): X @ E1.T,
+                (1, 5): H @ D,
+                (2, 6): X @ E2.T,
+                (4, 4): -np.eye(r) / (1 / a1 + 1 / a3),
+                (5, 5): -np.eye(p) / (a3 + a4),
+                (6, 6): -np.eye(r) / (1 / a2 + 1 / a4),
+            }
+        )
     offsets = np.concatenate([[0], np.cumsum(sizes)])
     slices = [slice(offsets[k], offsets[k + 1]) for k in range(len(sizes))]
     M = np.zeros((offsets[-1], offsets[-1]))
@@ -161,9 +180,11 @@ def lmi14_matrix(
 
 
 def check_certificate(
-    data: Theorem1Data, alpha: tuple[float, float, float, float], certificate: Mapping[str, ArrayLike]
+    data: Theorem1Data,
+    alpha: tuple[float, float, float, float],
+    certificate: Mapping[str, ArrayLike],
 ) -> CertificateReport:
-    """Check (14) at `certificate`: eigenvalues of its matrix, of X, P1_bar, P2 and of each block."""
+    """Check (14) at `certificate`: eigenvalues of its matrix, of X, P1_bar, P2, of each block."""
     M, slices = lmi14_matrix(data, alpha, certificate)
     c = _certificate_matrices(data, certificate)
     max_eig = float(np.linalg.eigvalsh(M)[-1]) if M.size else -np.inf

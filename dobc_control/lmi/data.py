@@ -34,14 +34,10 @@ class Theorem1Data:
     tau_rate: float
 
     @classmethod
-    def from_models(
-        cls, plant: UncertainDelaySystem, exo: ExosystemDisturbance
-    ) -> Theorem1Data:
+    def from_models(cls, plant: UncertainDelaySystem, exo: ExosystemDisturbance) -> Theorem1Data:
         """Gather the data, checking that the exosystem drives the plant's inputs."""
         if not isinstance(plant, UncertainDelaySystem):
-            raise ValueError(
-                f"plant must be an UncertainDelaySystem; got {type(plant).__name__}"
-            )
+            raise ValueError(f"plant must be an UncertainDelaySystem; got {type(plant).__name__}")
         if not isinstance(exo, ExosystemDisturbance):
             raise ValueError(f"exo must be an ExosystemDisturbance; got {type(exo).__name__}")
         if exo.noutputs != plant.ninputs:

@@ -35,8 +35,10 @@ class Theorem1Problem:
 
     def certificate(self) -> dict[str, np.ndarray]:
         """The unknowns' values after a solve, as numpy arrays keyed as :data:`UNKNOWNS`."""
-        return {key: np.array(var.value, dtype=float).reshape(var.shape) for key, var in
-                self.unknowns.items()}
+        return {
+            key: np.array(var.value, dtype=float).reshape(var.shape)
+            for key, var in self.unknowns.items()
+        }
 
 
 def build_theorem1_problem(
@@ -45,8 +47,9 @@ def build_theorem1_problem(
     *,
     bound: float = 1e4,
     observer_decay: float = 0.0,
+    normalised: bool = False,
 ) -> Theorem1Problem:
-    """Build LMI (14) of Theorem 1 for the given alpha_1..alpha_4 (Remark 2: fixed, so it is an LMI).
+    """Build LMI (14) of Theorem 1 for given alpha_1..alpha_4 (Remark 2: fixed, so it is an LMI).
 
     Parameters
     ----------
@@ -61,6 +64,12 @@ def build_theorem1_problem(
         P2 (W + L B V) + (W + L B V)' P2 < -2 beta P2: every eigenvalue of W + L B V then has real
         part below -beta. This is not part of (14); it shapes the observer's speed, which (14)
         leaves free.
+    normalised : bool
+        Scale the last three block rows and columns of (14) by sqrt(1/a1 + 1/a3),
+        sqrt(a3 + a4) and sqrt(1/a2 + 1/a4), a congruence that turns their constant diagonal
+        blocks into -I. The set of feasible unknowns is the same, but the level t becomes
+        comparable across alphas (in the plain form the constant blocks alone bound t from
+        below by a value that depends on alpha), which is what the alpha search compares.
 
     Returns
     -------
@@ -108,14 +117,16 @@ def build_theorem1_problem(
     ]
     if data.has_uncertainty:
         # The Schur-complement columns of (14): X E1', H D, X E2' against the scaled identities.
-        rows[0] += [X * E1.T, 0, 0]
-        rows[1] += [0, H * Dunc, 0]
-        rows[2] += [0, 0, X * E2.T]
+        c5, c6, c7 = 1 / (1 / a1 + 1 / a3), 1 / (a3 + a4), 1 / (1 / a2 + 1 / a4)
+        s5, s6, s7 = (1 / np.sqrt(c) if normalised else 1.0 for c in (c5, c6, c7))
+        rows[0] += [s5 * X * E1.T, 0, 0]
+        rows[1] += [0, s6 * H * Dunc, 0]
+        rows[2] += [0, 0, s7 * X * E2.T]
         rows[3] += [0, 0, 0]
         rows += [
-            [E1 * X, 0, 0, 0, -(1 / (1 / a1 + 1 / a3)) * np.eye(r), 0, 0],
-            [0, Dunc.T * H.T, 0, 0, 0, -(1 / (a3 + a4)) * np.eye(p), 0],
-            [0, 0, E2 * X, 0, 0, 0, -(1 / (1 / a2 + 1 / a4)) * np.eye(r)],
+            [s5 * E1 * X, 0, 0, 0, -c5 * s5**2 * np.eye(r), 0, 0],
+            [0, s6 * Dunc.T * H.T, 0, 0, 0, -c6 * s6**2 * np.eye(p), 0],
+            [0, 0, s7 * E2 * X, 0, 0, 0, -c7 * s7**2 * np.eye(r)],
         ]
     M = picos.block(rows)
 
@@ -126,8 +137,17 @@ def build_theorem1_problem(
         problem.add_constraint(L22 + 2 * observer_decay * P2 << t * picos.I(q))
     for positive in (X, P1, P2):
         problem.add_constraint(positive >> -t * picos.I(positive.shape[0]))
-    unknowns = {"X": X, "P1_bar": P1, "P2": P2, "H": H, "Y": Y,
-                "Q1_bar": Q1, "Q2_bar": Q2, "Q3_bar": Q3, "Q4_bar": Q4}
+    unknowns = {
+        "X": X,
+        "P1_bar": P1,
+        "P2": P2,
+        "H": H,
+        "Y": Y,
+        "Q1_bar": Q1,
+        "Q2_bar": Q2,
+        "Q3_bar": Q3,
+        "Q4_bar": Q4,
+    }
     for var in unknowns.values():
         problem.add_constraint(abs(var) <= bound)
     return Theorem1Problem(problem=problem, unknowns=unknowns, level=t, lmi=M)
