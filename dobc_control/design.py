@@ -19,6 +19,7 @@ from numpy.typing import ArrayLike, NDArray
 from .exceptions import InfeasibleLMIError
 from .lmi.certificate import CertificateReport, check_certificate
 from .lmi.data import Theorem1Data, check_alpha
+from .lmi.solve import solve_problem
 from .lmi.theorem1 import build_theorem1_problem
 from .systems import ExosystemDisturbance, PicklableStateSpace, UncertainDelaySystem, as_matrix
 
@@ -402,18 +403,10 @@ def _solve_theorem1(
         data, alpha, bound=bound, observer_decay=decay, normalised=normalised
     )
     built = time.perf_counter()
-    info: dict[str, Any] = {"name": solver, "build_time": built - start}
-    if solver == "clarabel":
-        from .lmi.clarabel import solve_with_clarabel
-
-        result = solve_with_clarabel(model.problem, **options)
-        info.update(
-            status=result.status, iterations=result.iterations, solve_time=result.solve_time
-        )
-        ok = result.status in ("Solved", "AlmostSolved")
-    else:
-        ok = _solve_with_picos(model.problem, solver, options, info)
+    info = solve_problem(model.problem, solver, options)
+    info["build_time"] = built - start
     info["time"] = time.perf_counter() - start
+    ok = info.pop("ok")
     certificate = None
     if ok and model.level.value is not None:
         info["t"] = float(model.level.value)
@@ -421,27 +414,6 @@ def _solve_theorem1(
     else:
         info.setdefault("t", None)
     return _Solved(data=data, alpha=alpha, certificate=certificate, info=info)
-
-
-def _solve_with_picos(problem, solver: str, options: dict[str, Any], info: dict) -> bool:
-    import picos
-
-    available = picos.available_solvers()
-    if solver not in available:
-        raise ValueError(
-            f"solver must be 'clarabel' or one of PICOS's installed solvers {available}; "
-            f"got {solver!r}"
-        )
-    try:
-        solution = problem.solve(solver=solver, primals=None, **options)
-    except Exception as exc:  # a solver's crash is an answer about (14), not a traceback
-        info["status"] = f"solver error: {type(exc).__name__}: {exc}"
-        return False
-    info["status"] = str(solution.claimedStatus)
-    info["solve_time"] = getattr(solution, "searchTime", None)
-    return solution.primalStatus == picos.modeling.solution.SS_OPTIMAL or (
-        solution.claimedStatus == picos.modeling.solution.SS_OPTIMAL
-    )
 
 
 def _search_alpha(

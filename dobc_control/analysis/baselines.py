@@ -117,6 +117,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from ..design import ControllerObserver
 from ..exceptions import InfeasibleLMIError
+from ..lmi.solve import solve_problem
 from ..systems import ExosystemDisturbance, PicklableStateSpace, UncertainDelaySystem, as_matrix
 
 __all__ = [
@@ -411,41 +412,6 @@ def _build_brl(
     return _BRLModel(problem=problem, unknowns=unknowns, level=t, gamma2=g)
 
 
-def _solve(model: _BRLModel, solver: str, options: dict[str, Any]) -> dict[str, Any]:
-    start = time.perf_counter()
-    info: dict[str, Any] = {}
-    if solver == "clarabel":
-        from ..lmi.clarabel import solve_with_clarabel
-
-        result = solve_with_clarabel(model.problem, **options)
-        info.update(status=result.status, iterations=result.iterations)
-        ok = result.status in ("Solved", "AlmostSolved")
-    else:
-        ok = _solve_with_picos(model.problem, solver, options, info)
-    info["ok"] = ok
-    info["time"] = time.perf_counter() - start
-    return info
-
-
-def _solve_with_picos(
-    problem: picos.Problem, solver: str, options: dict[str, Any], info: dict
-) -> bool:
-    available = picos.available_solvers()
-    if solver not in available:
-        raise ValueError(
-            f"solver must be 'clarabel' or one of PICOS's installed solvers {available}; "
-            f"got {solver!r}"
-        )
-    try:
-        solution = problem.solve(solver=solver, primals=None, **options)
-    except Exception as exc:  # a solver's crash is an answer about the LMI, not a traceback
-        info["status"] = f"solver error: {type(exc).__name__}: {exc}"
-        return False
-    info["status"] = str(solution.claimedStatus)
-    optimal = picos.modeling.solution.SS_OPTIMAL
-    return solution.primalStatus == optimal or solution.claimedStatus == optimal
-
-
 def robust_state_feedback(
     plant: UncertainDelaySystem,
     *,
@@ -517,7 +483,7 @@ def robust_state_feedback(
     bound_active = False
     if gamma is None:
         model = _build_brl(plant, rho, bound, None)
-        phase1 = _solve(model, solver, options)
+        phase1 = solve_problem(model.problem, solver, options)
         info["phase1"] = phase1
         g_value = model.gamma2.value if phase1["ok"] else None
         if g_value is None or not math.isfinite(float(g_value)):
@@ -540,7 +506,7 @@ def robust_state_feedback(
     certificate = report = None
     for target in targets:
         model = _build_brl(plant, rho, bound, target)
-        phase2 = _solve(model, solver, options)
+        phase2 = solve_problem(model.problem, solver, options)
         level = model.level.value if phase2["ok"] else None
         phase2.update(gamma=target, t=None if level is None else float(level))
         attempts.append(phase2)
