@@ -4,22 +4,63 @@ A companion to python-control for the design of Theorem 1 (LMI 14) and the simul
 resulting closed loop with its true time-varying delay and uncertainty.
 """
 
+from .analysis import (
+    DesignAnalysis,
+    HarmonicSteadyState,
+    MarginResult,
+    RobustFeedback,
+    analyse_design,
+    delay_frequency_response,
+    delay_margin,
+    delay_rate_margin,
+    harmonic_steady_state,
+    rightmost_roots,
+    robust_state_feedback,
+    spectral_abscissa,
+    stable_delay_intervals,
+    steady_state_amplitude,
+    uncertainty_margin,
+    verify_robust_feedback,
+)
+from .dde import DDEResult, solve_dde
 from .design import ControllerObserver, dobc_design, verify_certificate
 from .exceptions import DesignError, InfeasibleLMIError
 from .lmi.certificate import CertificateReport
+from .simulate import ClosedLoop, closed_loop, simulate
 from .systems import ExosystemDisturbance, ExosystemWarning, UncertainDelaySystem
 
 __version__ = "0.1.0"
 
 __all__ = [
     "CertificateReport",
+    "ClosedLoop",
     "ControllerObserver",
+    "DDEResult",
+    "DesignAnalysis",
     "DesignError",
     "ExosystemDisturbance",
     "ExosystemWarning",
+    "HarmonicSteadyState",
     "InfeasibleLMIError",
+    "MarginResult",
+    "RobustFeedback",
     "UncertainDelaySystem",
     "__version__",
+    "analyse_design",
+    "closed_loop",
+    "delay_frequency_response",
+    "delay_margin",
+    "delay_rate_margin",
     "dobc_design",
+    "harmonic_steady_state",
+    "rightmost_roots",
+    "robust_state_feedback",
+    "simulate",
+    "solve_dde",
+    "spectral_abscissa",
+    "stable_delay_intervals",
+    "steady_state_amplitude",
+    "uncertainty_margin",
     "verify_certificate",
+    "verify_robust_feedback",
 ]

@@ -1,15 +1,33 @@
-"""Analysis tools: characteristic roots, stability and delay margins."""
+"""Analysis beyond the paper: roots and delay margins, margins of (14), baselines, campaigns."""
 
-from dobc_control.analysis.roots import (
-    delay_margin,
-    rightmost_roots,
-    spectral_abscissa,
-    stable_delay_intervals,
+from .baselines import (
+    HarmonicSteadyState,
+    RobustFeedback,
+    delay_frequency_response,
+    harmonic_steady_state,
+    robust_state_feedback,
+    steady_state_amplitude,
+    verify_robust_feedback,
 )
+from .design_analysis import DesignAnalysis, analyse_design
+from .robustness import MarginResult, delay_rate_margin, uncertainty_margin
+from .roots import delay_margin, rightmost_roots, spectral_abscissa, stable_delay_intervals
 
 __all__ = [
+    "DesignAnalysis",
+    "HarmonicSteadyState",
+    "MarginResult",
+    "RobustFeedback",
+    "analyse_design",
+    "delay_frequency_response",
     "delay_margin",
+    "delay_rate_margin",
+    "harmonic_steady_state",
     "rightmost_roots",
+    "robust_state_feedback",
     "spectral_abscissa",
     "stable_delay_intervals",
+    "steady_state_amplitude",
+    "uncertainty_margin",
+    "verify_robust_feedback",
 ]

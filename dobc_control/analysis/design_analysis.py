@@ -1,0 +1,120 @@
+r"""What a design's numbers mean for the nominal closed loop: roots, delay margin, observer speed.
+
+Without uncertainty the observer error obeys :math:`\dot e = (W + LBV) e` exactly (10), and the
+plant :math:`\dot x = (A + BK) x + A_d x(t - \tau) + BVe`; the loop is block triangular in
+(x, e), so its characteristic roots are those of :math:`(A + BK, A_d)` together with the
+eigenvalues of W + L B V. Theorem 1's certificate is delay-independent, so for a design from
+:func:`~dobc_control.dobc_design` the nominal delay margin must be infinite: a finite one would
+contradict the certificate, which makes it a check worth reporting.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ..design import ControllerObserver
+from ..systems import ExosystemDisturbance, UncertainDelaySystem
+from .robustness import MarginResult, delay_rate_margin, uncertainty_margin
+from .roots import delay_margin, rightmost_roots, stable_delay_intervals
+
+__all__ = ["DesignAnalysis", "analyse_design"]
+
+
+@dataclass(eq=False)
+class DesignAnalysis:
+    """Spectral facts of a design's nominal closed loop (constant delay) and its observer.
+
+    Attributes
+    ----------
+    tau : float
+        The constant delay at which :attr:`rightmost_roots` were computed.
+    rightmost_roots : ndarray
+        Rightmost characteristic roots of x' = (A + BK) x + Ad x(t - tau), rightmost first.
+    spectral_abscissa : float
+        The largest real part among them (negative: exponentially stable at this delay).
+    delay_margin : float
+        The smallest constant delay at which the nominal loop loses stability (``inf``: never).
+    stable_delay_intervals : list of (float, float)
+        Constant delays in [0, tau_max] at which the nominal loop is stable.
+    observer_eigenvalues : ndarray
+        Eigenvalues of W + L B V, the observer error's dynamics (10).
+    uncertainty_margin, delay_rate_margin : MarginResult or None
+        The largest uncertainty scale and delay-rate bound at which (14) stays feasible (when
+        asked for with ``robustness=True``).
+    """
+
+    tau: float
+    rightmost_roots: NDArray
+    spectral_abscissa: float
+    delay_margin: float
+    stable_delay_intervals: list[tuple[float, float]]
+    observer_eigenvalues: NDArray
+    uncertainty_margin: MarginResult | None = None
+    delay_rate_margin: MarginResult | None = None
+    extra: dict[str, Any] = field(default_factory=dict)
+
+    def __str__(self) -> str:
+        lines = [
+            f"nominal loop at tau = {self.tau:g}: spectral abscissa {self.spectral_abscissa:+.6g}",
+            "  rightmost roots: " + ", ".join(f"{r:.4f}" for r in self.rightmost_roots),
+            f"  delay margin: {self.delay_margin:g}",
+            "  stable constant delays: " + ", ".join(
+                f"[{lo:g}, {hi:g}]" for lo, hi in self.stable_delay_intervals),
+            "observer eig(W + LBV): " + ", ".join(f"{r:.4f}" for r in self.observer_eigenvalues),
+        ]
+        for margin in (self.uncertainty_margin, self.delay_rate_margin):
+            if margin is not None:
+                lines.append(f"{margin.parameter} margin of (14): {margin.value:.4g}")
+        return "\n".join(lines)
+
+
+def analyse_design(
+    plant: UncertainDelaySystem,
+    exo: ExosystemDisturbance,
+    design: ControllerObserver,
+    *,
+    tau: float | None = None,
+    k: int = 6,
+    robustness: bool = False,
+) -> DesignAnalysis:
+    """Roots and margins of a design's nominal closed loop, and its observer's spectrum.
+
+    Parameters
+    ----------
+    plant, exo : UncertainDelaySystem, ExosystemDisturbance
+    design : ControllerObserver
+    tau : float, optional
+        The constant delay for the rightmost roots; default ``plant.tau_max``.
+    k : int
+        How many rightmost roots.
+    robustness : bool
+        Also bisect for the uncertainty and delay-rate margins of (14) at ``design.alpha``
+        (some 30 LMI solves).
+
+    Returns
+    -------
+    DesignAnalysis
+    """
+    if not isinstance(design, ControllerObserver):
+        raise ValueError(f"design must be a ControllerObserver; got {type(design).__name__}")
+    tau = plant.tau_max if tau is None else float(tau)
+    A_cl = plant.A + plant.B @ design.K
+    roots = rightmost_roots(A_cl, plant.Ad, tau, k=k)
+    analysis = DesignAnalysis(
+        tau=tau,
+        rightmost_roots=roots,
+        spectral_abscissa=float(roots.real.max()),
+        delay_margin=delay_margin(A_cl, plant.Ad),
+        stable_delay_intervals=stable_delay_intervals(A_cl, plant.Ad, max(plant.tau_max, tau)),
+        observer_eigenvalues=np.sort_complex(np.linalg.eigvals(design.observer_error_matrix)),
+    )
+    if robustness:
+        if design.alpha is None:
+            raise ValueError("robustness margins need a design from dobc_design (with alpha)")
+        analysis.uncertainty_margin = uncertainty_margin(plant, exo, alpha=design.alpha)
+        analysis.delay_rate_margin = delay_rate_margin(plant, exo, alpha=design.alpha)
+    return analysis
