@@ -23,7 +23,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from .dde import solve_dde
 from .design import ControllerObserver
-from .systems import ExosystemDisturbance, UncertainDelaySystem, as_matrix
+from .systems import ExosystemDisturbance, UncertainDelaySystem, as_vector
 
 __all__ = ["ClosedLoop", "closed_loop", "simulate"]
 
@@ -212,11 +212,11 @@ def simulate(
         raise ValueError(f"T must be a positive horizon in seconds; got {T!r}")
     loop = closed_loop(plant, exo, design, exo_in_state=disturbance is None)
     n, m, q = loop.n, loop.m, loop.q
-    x0 = as_matrix(x0, "x0", (n, 1)).ravel()
+    x0 = as_vector(x0, "x0", n)
     if disturbance is None:
         if xi0 is None:
             raise ValueError("xi0 is required (the exosystem's initial state), or give disturbance")
-        xi0 = as_matrix(xi0, "xi0", (q, 1)).ravel()
+        xi0 = as_vector(xi0, "xi0", q)
     elif not callable(disturbance):
         raise ValueError("disturbance must be a callable d(t) returning shape (m,)")
     elif xi0 is not None:
@@ -224,9 +224,9 @@ def simulate(
     if dhat0 is not None and xi_hat0 is not None:
         raise ValueError("give either dhat0 or xi_hat0, not both")
     if dhat0 is not None:
-        xi_hat = np.linalg.pinv(exo.V) @ as_matrix(dhat0, "dhat0", (m, 1)).ravel()
+        xi_hat = np.linalg.pinv(exo.V) @ as_vector(dhat0, "dhat0", m)
     elif xi_hat0 is not None:
-        xi_hat = as_matrix(xi_hat0, "xi_hat0", (q, 1)).ravel()
+        xi_hat = as_vector(xi_hat0, "xi_hat0", q)
     else:
         xi_hat = np.zeros(q)
     sigma0 = xi_hat + design.L @ x0
@@ -279,7 +279,7 @@ def _history(history, x0: NDArray, tail: NDArray):
             return np.concatenate([np.asarray(history(t), dtype=float), tail])
 
         return past
-    return np.concatenate([as_matrix(history, "history", (x0.size, 1)).ravel(), tail])
+    return np.concatenate([as_vector(history, "history", x0.size), tail])
 
 
 def _checked_signal(disturbance, m: int):

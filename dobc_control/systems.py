@@ -76,6 +76,29 @@ def as_matrix(value: ArrayLike, name: str, shape: tuple[int | None, int | None])
     return array
 
 
+def as_vector(value: ArrayLike, name: str, size: int) -> NDArray:
+    """Return `value` as a finite 1-D float array of `size` entries (a column or row is accepted).
+
+    Raises
+    ------
+    ValueError
+        If the data is not numeric, not finite, or not of `size` entries.
+    """
+    try:
+        array = np.array(value, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"{name} must be a vector of {size} numbers; got {value!r}") from exc
+    if array.ndim == 2 and 1 in array.shape:
+        array = array.ravel()
+    if array.ndim == 0 and size == 1:
+        array = array.reshape(1)
+    if array.shape != (size,):
+        raise ValueError(f"{name} must be a vector of {size} numbers; got shape {array.shape}")
+    if not np.all(np.isfinite(array)):
+        raise ValueError(f"{name} must have finite entries only")
+    return array
+
+
 class PicklableStateSpace(ct.StateSpace):
     """A :class:`control.StateSpace` that pickles, copies and keeps its subclass.
 
@@ -332,13 +355,13 @@ class ExosystemDisturbance(PicklableStateSpace):
         r"""The disturbance :math:`d(t) = V e^{W t} \xi_0` at times `t`, shape (m, len(t))."""
         from scipy.linalg import expm
 
-        xi0 = as_matrix(xi0, "xi0", (self.nstates, 1)).ravel()
+        xi0 = as_vector(xi0, "xi0", self.nstates)
         times = np.atleast_1d(np.asarray(t, dtype=float))
         return np.column_stack([self.V @ expm(self.W * ti) @ xi0 for ti in times])
 
     def state_from_output(self, d0: ArrayLike) -> NDArray:
         r"""The least-norm exosystem state with :math:`V \xi = d_0`, i.e. :math:`V^+ d_0`."""
-        d0 = as_matrix(d0, "d0", (self.noutputs, 1)).ravel()
+        d0 = as_vector(d0, "d0", self.noutputs)
         return np.linalg.pinv(self.V) @ d0
 
     @classmethod
