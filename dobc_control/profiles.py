@@ -179,26 +179,28 @@ class SmoothRandomUncertainty:
 
 @dataclass(frozen=True)
 class PiecewiseConstantUncertainty:
-    """An extreme F(t): a matrix of spectral norm exactly 1, switched at given times.
+    """An extreme F(t): matrices with all singular values 1, switched every `dwell` seconds.
 
-    Values are random orthogonal-like matrices U V' (all singular values 1) drawn from `seed`,
-    held on [switch_k, switch_{k+1}); they sit on the boundary of (4).
+    The values are random U V' (from the SVD of a Gaussian matrix drawn from `seed`), held on
+    [k dwell, (k + 1) dwell); they sit on the boundary of (4). The switching grid is the same for
+    every seed, so that traces stepped together share their few jump times.
     """
 
     shape: tuple[int, int]
     seed: int
     horizon: float = 20.0
-    mean_dwell: float = 2.0
+    dwell: float = 2.0
     switches: NDArray = field(init=False, repr=False, compare=False)
     values: NDArray = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
+        if not (np.isfinite(self.dwell) and self.dwell > 0):
+            raise ValueError(f"dwell must be a positive time; got {self.dwell!r}")
         rng = np.random.default_rng(self.seed)
-        count = max(1, int(np.ceil(self.horizon / self.mean_dwell)))
-        switches = np.sort(rng.uniform(0.0, self.horizon, size=count))
+        switches = self.dwell * np.arange(1, max(1, int(np.ceil(self.horizon / self.dwell))))
         p, r = self.shape
         values = []
-        for _ in range(count + 1):
+        for _ in range(switches.size + 1):
             u, _, vt = np.linalg.svd(rng.normal(size=(p, r)), full_matrices=False)
             values.append(u @ vt)
         object.__setattr__(self, "switches", switches)

@@ -10,6 +10,7 @@ from .baselines import (
     verify_robust_feedback,
 )
 from .design_analysis import DesignAnalysis, analyse_design
+from .montecarlo import MonteCarloResponse, TraceSample, monte_carlo, sample_traces
 from .robustness import MarginResult, delay_rate_margin, uncertainty_margin
 from .roots import delay_margin, rightmost_roots, spectral_abscissa, stable_delay_intervals
 
@@ -17,14 +18,18 @@ __all__ = [
     "DesignAnalysis",
     "HarmonicSteadyState",
     "MarginResult",
+    "MonteCarloResponse",
     "RobustFeedback",
+    "TraceSample",
     "analyse_design",
     "delay_frequency_response",
     "delay_margin",
     "delay_rate_margin",
     "harmonic_steady_state",
+    "monte_carlo",
     "rightmost_roots",
     "robust_state_feedback",
+    "sample_traces",
     "spectral_abscissa",
     "stable_delay_intervals",
     "steady_state_amplitude",

@@ -1,0 +1,426 @@
+"""Monte Carlo campaigns: the closed loop across the uncertainty set (4) and the delay bounds (2).
+
+Each trace draws an uncertainty realisation F(t) with ||F(t)|| <= 1 and a delay profile tau(t)
+in [0, tau_max] with rate at most tau_rate, from its own seed, so a trace is the same whichever
+batch or machine computes it. Traces are stepped together in vectorised batches (one
+:func:`~dobc_control.dde.solve_dde` call of ``batch=B`` per batch, each trace with its own
+delay), and batches can be spread over any :class:`concurrent.futures.Executor`: a process pool,
+or a Dask cluster through ``dask.distributed.Client.get_executor()``.
+
+Two kinds of realisation, alternating by trace index:
+
+* ``"smooth"``: :class:`~dobc_control.profiles.SmoothRandomUncertainty` (a sum of random matrix
+  sinusoids scaled onto the unit ball) with a :class:`~dobc_control.profiles.SmoothRandomDelay`;
+* ``"extreme"``: :class:`~dobc_control.profiles.PiecewiseConstantUncertainty` (matrices with all
+  singular values 1, switched at random times) with a delay that sweeps [0, tau_max] at the
+  largest rate tau_rate allows.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from concurrent.futures import Executor
+from dataclasses import dataclass, field
+from typing import Any
+
+import control as ct
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from ..dde import solve_dde
+from ..design import ControllerObserver
+from ..profiles import (
+    PiecewiseConstantUncertainty,
+    SinusoidalDelay,
+    SmoothRandomDelay,
+    SmoothRandomUncertainty,
+)
+from ..simulate import ClosedLoop, closed_loop
+from ..systems import ExosystemDisturbance, UncertainDelaySystem, as_vector
+
+__all__ = ["MonteCarloResponse", "TraceSample", "monte_carlo", "sample_traces"]
+
+KINDS = ("smooth", "extreme")
+
+
+@dataclass(frozen=True)
+class TraceSample:
+    """One trace's draw: its kind, seed, uncertainty realisation and delay profile."""
+
+    index: int
+    kind: str
+    seed: int
+    F: Any
+    tau: Any
+
+
+def sample_traces(
+    plant: UncertainDelaySystem,
+    n: int,
+    seed: int = 0,
+    *,
+    T: float = 20.0,
+    kinds: Sequence[str] = KINDS,
+) -> list[TraceSample]:
+    """Draw `n` traces' (F(t), tau(t)) within (2) and (4), reproducibly from `seed`.
+
+    Trace i gets the i-th child of ``numpy.random.SeedSequence(seed)`` and the kind
+    ``kinds[i % len(kinds)]``; nothing depends on how traces are later batched.
+    """
+    kinds = tuple(kinds)
+    if not kinds or any(k not in KINDS for k in kinds):
+        raise ValueError(f"kinds must be a non-empty subset of {KINDS}; got {kinds!r}")
+    p, r = plant.Dunc.shape[1], plant.E1.shape[0]
+    seeds = np.random.SeedSequence(seed).generate_state(n, dtype=np.uint32)
+    samples = []
+    for i, child in enumerate(int(s) for s in seeds):
+        kind = kinds[i % len(kinds)]
+        F = None
+        if p and r:
+            F = (
+                SmoothRandomUncertainty((p, r), child)
+                if kind == "smooth"
+                else PiecewiseConstantUncertainty((p, r), child, horizon=T)
+            )
+        samples.append(TraceSample(i, kind, child, F, _delay(plant, kind, child)))
+    return samples
+
+
+def _delay(plant: UncertainDelaySystem, kind: str, seed: int) -> SinusoidalDelay:
+    tau_max, tau_rate = plant.tau_max, plant.tau_rate
+    if tau_max == 0:
+        return SinusoidalDelay(0.0)
+    if kind == "smooth":
+        return SmoothRandomDelay(tau_max, tau_rate, seed).profile
+    half = tau_max / 2
+    phase = float(np.random.default_rng(seed).uniform(0, 2 * np.pi))
+    omega = tau_rate / half if tau_rate > 0 else 0.0
+    return SinusoidalDelay(half, half if omega > 0 else 0.0, omega, phase)
+
+
+class MonteCarloResponse(ct.TimeResponseData):
+    """A multi-trace :class:`control.TimeResponseData` with per-trace summaries.
+
+    ``outputs`` has shape (signals, traces, time) with the signals of
+    :func:`~dobc_control.simulate`; ``states`` (closed-loop states, traces, time).
+
+    Attributes
+    ----------
+    samples : list of TraceSample
+        Each trace's kind, seed, F(t) and tau(t).
+    summary : dict of ndarray
+        Per trace: ``peak`` (max over t of max_i |x_i(t)|), ``settling_time`` (the last time
+        max_i |x_i| exceeds 2% of the peak), ``steady_state_error`` (max |x_i| over the last
+        5 s), ``success`` (the stepper's verdict for the trace's batch).
+    """
+
+    samples: list[TraceSample]
+    summary: dict[str, NDArray]
+
+    def summary_frame(self):
+        """The per-trace summary as a pandas DataFrame (needs pandas)."""
+        import pandas as pd
+
+        frame = pd.DataFrame(self.summary)
+        frame.insert(0, "kind", [s.kind for s in self.samples])
+        frame.insert(1, "seed", [s.seed for s in self.samples])
+        return frame
+
+
+@dataclass
+class _BatchJob:
+    """What one worker needs: picklable numbers only."""
+
+    loop: ClosedLoop
+    samples: list[TraceSample]
+    z0: NDArray
+    T: float
+    t_eval: NDArray
+    tau_max: float
+    rtol: float
+    atol: float
+
+
+@dataclass
+class _BatchResult:
+    indices: list[int]
+    z: NDArray  # (B, N, len(t_eval))
+    success: bool
+    message: str
+    nfev: int = 0
+    extra: dict[str, Any] = field(default_factory=dict)
+
+
+def _stacked_uncertainty(samples: Sequence[TraceSample], shape: tuple[int, int]):
+    """F_b(t) of every trace at once, shape (B, p, r), for the kinds drawn by sample_traces."""
+    Fs = [s.F for s in samples]
+    if all(isinstance(F, SmoothRandomUncertainty) for F in Fs):
+        C = np.stack([F.coefficients for F in Fs])  # (B, K, 2, p, r)
+        W = np.stack([F.omegas for F in Fs])  # (B, K)
+
+        def smooth(t: float) -> NDArray:
+            c, s = np.cos(W * t), np.sin(W * t)
+            return np.einsum("bk,bkpr->bpr", c, C[:, :, 0]) + np.einsum(
+                "bk,bkpr->bpr", s, C[:, :, 1]
+            )
+
+        return smooth
+    if all(isinstance(F, PiecewiseConstantUncertainty) for F in Fs):
+        switches = np.stack([F.switches for F in Fs])  # (B, S)
+        values = np.stack([F.values for F in Fs])  # (B, S + 1, p, r)
+        rows = np.arange(len(Fs))
+
+        def piecewise(t: float) -> NDArray:
+            return values[rows, (switches <= t).sum(axis=1)]
+
+        return piecewise
+    return lambda t: np.stack([np.asarray(F(t), dtype=float).reshape(shape) for F in Fs])
+
+
+def _stacked_delay(samples: Sequence[TraceSample]):
+    profiles = [s.tau for s in samples]
+    mean = np.array([d.mean for d in profiles])
+    amplitude = np.array([d.amplitude for d in profiles])
+    omega = np.array([d.omega for d in profiles])
+    phase = np.array([d.phase for d in profiles])
+    return lambda t: mean + amplitude * np.sin(omega * t + phase)
+
+
+def _run_batch(job: _BatchJob) -> _BatchResult:
+    """Step one batch of traces together (module-level so that process pools can call it)."""
+    loop, B = job.loop, len(job.samples)
+    n, N = loop.n, loop.size
+    M0T, M1T = loop.M0.T.copy(), loop.M1.T.copy()
+    has_F = loop.Dunc.size > 0 and job.samples[0].F is not None
+    F_all = (
+        _stacked_uncertainty(job.samples, (loop.Dunc.shape[1], loop.E1.shape[0])) if has_F else None
+    )
+    E1T, E2T, DT = loop.E1.T, loop.E2.T, loop.Dunc.T
+
+    def rhs(t: float, z: NDArray, z_delayed: NDArray) -> NDArray:
+        Z = z.reshape(B, N)
+        Xd = z_delayed[:, :n]
+        dZ = Z @ M0T + Xd @ M1T
+        if F_all is not None:
+            w = Z[:, :n] @ E1T + Xd @ E2T  # (B, r)
+            dZ[:, :n] += np.einsum("bpr,br->bp", F_all(t), w) @ DT
+        return dZ.ravel()
+
+    # Switch times of piecewise-constant realisations (a grid shared by all traces): stepping onto
+    # them is far cheaper than letting error control find each jump.
+    switches = sorted(
+        {
+            float(t)
+            for s in job.samples
+            if isinstance(s.F, PiecewiseConstantUncertainty)
+            for t in s.F.switches
+            if 0 < t < job.T
+        }
+    )
+    sol = solve_dde(
+        rhs,
+        (0.0, job.T),
+        np.tile(job.z0, B),
+        _stacked_delay(job.samples),
+        batch=B,
+        tau_max=job.tau_max,
+        t_eval=job.t_eval,
+        rtol=job.rtol,
+        atol=job.atol,
+        discontinuities=switches or None,
+        track_discontinuities=0 if switches else None,
+    )
+    z = np.full((B, N, job.t_eval.size), np.nan)
+    got = np.asarray(sol.y).reshape(B, N, -1)
+    z[:, :, : got.shape[2]] = got
+    return _BatchResult(
+        [s.index for s in job.samples], z, bool(sol.success), str(sol.message), int(sol.nfev)
+    )
+
+
+def monte_carlo(
+    plant: UncertainDelaySystem,
+    exo: ExosystemDisturbance,
+    design: ControllerObserver,
+    n: int = 200,
+    seed: int = 0,
+    executor: Executor | None = None,
+    progress: bool = True,
+    *,
+    T: float = 20.0,
+    x0: ArrayLike,
+    xi0: ArrayLike,
+    dhat0: ArrayLike | None = None,
+    xi_hat0: ArrayLike | None = None,
+    t_eval: ArrayLike | None = None,
+    batch_size: int = 64,
+    kinds: Sequence[str] = KINDS,
+    rtol: float = 1e-6,
+    atol: float = 1e-9,
+) -> MonteCarloResponse:
+    """Simulate `n` traces of the closed loop across the uncertainty set and delay bounds.
+
+    Parameters
+    ----------
+    plant, exo, design
+        As for :func:`~dobc_control.simulate`; ``plant.tau`` and ``plant.F`` are replaced by
+        each trace's draw (see :func:`sample_traces`).
+    n : int
+        Number of traces.
+    seed : int
+        Seed of the draws; the same seed gives the same traces on every executor.
+    executor : concurrent.futures.Executor, optional
+        Where batches run (default: here, one after another). A
+        :class:`~concurrent.futures.ProcessPoolExecutor`, or
+        ``dask.distributed.Client(...).get_executor()``.
+    progress : bool
+        Show a tqdm bar over batches (when tqdm is installed).
+    T, x0, xi0, dhat0, xi_hat0, t_eval, rtol, atol
+        As for :func:`~dobc_control.simulate` (all traces start from the same initial values).
+    batch_size : int
+        Traces stepped together by one vectorised run.
+    kinds : sequence of {"smooth", "extreme"}
+        The kinds of realisation, alternating by trace index.
+
+    Returns
+    -------
+    MonteCarloResponse
+        A multi-trace ``control.TimeResponseData`` with ``summary`` and ``samples``.
+    """
+    if not isinstance(n, int | np.integer) or isinstance(n, bool) or n < 1:
+        raise ValueError(f"n must be a positive number of traces; got {n!r}")
+    if not isinstance(batch_size, int | np.integer) or batch_size < 1:
+        raise ValueError(f"batch_size must be a positive integer; got {batch_size!r}")
+    if executor is not None and not isinstance(executor, Executor):
+        raise ValueError(
+            "executor must be a concurrent.futures.Executor (e.g. a ProcessPoolExecutor, or "
+            f"dask.distributed.Client.get_executor()); got {type(executor).__name__}"
+        )
+    T = float(T)
+    if not (np.isfinite(T) and T > 0):
+        raise ValueError(f"T must be a positive horizon in seconds; got {T!r}")
+    loop = closed_loop(plant, exo, design)
+    loop = _without_callables(loop)
+    z0 = _initial_state(loop, exo, design, x0, xi0, dhat0, xi_hat0)
+    times = (
+        np.linspace(0.0, T, round(100 * T) + 1)
+        if t_eval is None
+        else np.asarray(t_eval, dtype=float)
+    )
+    samples = sample_traces(plant, int(n), seed, T=T, kinds=kinds)
+    # Batches hold one kind each, so that every batch's F(t) evaluates in one vectorised call.
+    jobs = []
+    for kind in KINDS:
+        group = [s for s in samples if s.kind == kind]
+        for start in range(0, len(group), batch_size):
+            jobs.append(
+                _BatchJob(
+                    loop, group[start : start + batch_size], z0, T, times, plant.tau_max, rtol, atol
+                )
+            )
+    results = _run_jobs(jobs, executor, progress)
+    z = np.empty((n, loop.size, times.size))
+    success = np.zeros(n, dtype=bool)
+    for result in results:
+        z[result.indices] = result.z
+        success[result.indices] = result.success
+    return _response(loop, plant, samples, times, z, success, design)
+
+
+def _without_callables(loop: ClosedLoop) -> ClosedLoop:
+    from dataclasses import replace
+
+    return replace(loop, F=None)
+
+
+def _initial_state(loop, exo, design, x0, xi0, dhat0, xi_hat0) -> NDArray:
+    n, m, q = loop.n, loop.m, loop.q
+    x0 = as_vector(x0, "x0", n)
+    xi0 = as_vector(xi0, "xi0", q)
+    if dhat0 is not None and xi_hat0 is not None:
+        raise ValueError("give either dhat0 or xi_hat0, not both")
+    if dhat0 is not None:
+        xi_hat = np.linalg.pinv(exo.V) @ as_vector(dhat0, "dhat0", m)
+    elif xi_hat0 is not None:
+        xi_hat = as_vector(xi_hat0, "xi_hat0", q)
+    else:
+        xi_hat = np.zeros(q)
+    return np.concatenate([x0, xi0, xi_hat + design.L @ x0])
+
+
+def _run_jobs(jobs: list[_BatchJob], executor: Executor | None, progress: bool):
+    bar = None
+    if progress:
+        try:
+            from tqdm.auto import tqdm
+
+            bar = tqdm(total=sum(len(j.samples) for j in jobs), unit="trace", leave=False)
+        except ImportError:
+            bar = None
+    results = []
+    try:
+        if executor is None:
+            for job in jobs:
+                results.append(_run_batch(job))
+                if bar is not None:
+                    bar.update(len(job.samples))
+        else:
+            from concurrent.futures import as_completed
+
+            futures = {executor.submit(_run_batch, job): job for job in jobs}
+            for future in as_completed(futures):
+                results.append(future.result())
+                if bar is not None:
+                    bar.update(len(futures[future].samples))
+    finally:
+        if bar is not None:
+            bar.close()
+    return results
+
+
+def _response(loop, plant, samples, times, z, success, design) -> MonteCarloResponse:
+    n_traces = z.shape[0]
+    outputs = []
+    for b in range(n_traces):
+        s = loop.signals(z[b])
+        outputs.append(np.vstack([s["x"], s["d"], s["d_hat"], s["u"]]))
+    outputs = np.stack(outputs, axis=1)  # (signals, traces, time)
+    m = loop.m
+    labels = (
+        list(plant.state_labels)
+        + [f"d[{j}]" for j in range(m)]
+        + [f"d_hat[{j}]" for j in range(m)]
+        + [f"u[{j}]" for j in range(m)]
+    )
+    x = outputs[: loop.n]  # (n, traces, time)
+    size = np.abs(x).max(axis=0)  # (traces, time)
+    peak = size.max(axis=1)
+    late = times >= times[-1] - 5.0
+    steady = size[:, late].max(axis=1)
+    above = size > 0.02 * peak[:, None]
+    last = np.where(above.any(axis=1), above.shape[1] - 1 - np.argmax(above[:, ::-1], axis=1), 0)
+    settling = times[last]
+    resp = MonteCarloResponse(
+        times,
+        outputs,
+        np.transpose(z, (1, 0, 2)),
+        inputs=None,
+        issiso=False,
+        output_labels=labels,
+        state_labels=list(loop.state_labels),
+        multi_trace=True,
+        trace_labels=[f"{s.kind}[{s.index}]" for s in samples],
+        title="Monte Carlo: DOBC closed loop"
+        + ("" if design.compensate else " without compensation"),
+        sysname=plant.name,
+        success=bool(success.all()),
+        message=f"{int(success.sum())} of {n_traces} traces reached the end",
+    )
+    resp.samples = samples
+    resp.summary = {
+        "peak": peak,
+        "settling_time": settling,
+        "steady_state_error": steady,
+        "success": success,
+    }
+    return resp
