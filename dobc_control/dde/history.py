@@ -17,6 +17,7 @@ horizons.
 
 from __future__ import annotations
 
+from bisect import bisect_right
 from collections.abc import Callable
 from math import comb
 
@@ -87,6 +88,10 @@ class DenseHistory:
         self._hconst2 = None if self._hconst is None else self._hconst.reshape(-1, self._nb)
         self._alloc(max(int(capacity), 4))
         self._tb[0] = self.t0
+        # Python mirrors of the boundaries and inverse lengths: the few arguments of one step
+        # are located with bisect and scalar arithmetic, cheaper than numpy calls
+        self._tbl: list[float] = [self.t0]
+        self._ihl: list[float] = []
         self._np = 0  # committed pieces; the provisional piece is slot self._np
         self._origin = True  # piece 0 starts at t0 (nothing dropped yet)
         self._lo = 0  # cached lower search bound for step lookups (arguments mostly advance)
@@ -122,6 +127,8 @@ class DenseHistory:
                 self._c[:keep] = self._c[j:n]
                 self._tb[: keep + 1] = self._tb[j : n + 1]
                 self._ih[:keep] = self._ih[j:n]
+                del self._tbl[:j]
+                del self._ihl[:j]
                 self._np = keep
                 self._origin = False
                 self._lo = 0
@@ -161,8 +168,16 @@ class DenseHistory:
     def open_step(self, t_new: float) -> None:
         """Let the provisional piece span ``[t_max, t_new]``."""
         n = self._np
+        tbl = self._tbl
+        ih = 1.0 / (t_new - tbl[n])
         self._tb[n + 1] = t_new
-        self._ih[n] = 1.0 / (t_new - self._tb[n])
+        self._ih[n] = ih
+        if len(tbl) > n + 1:
+            tbl[n + 1] = t_new
+            self._ihl[n] = ih
+        else:
+            tbl.append(t_new)
+            self._ihl.append(ih)
 
     def guess_step(self, y0: np.ndarray, f0: np.ndarray) -> None:
         """Fill the provisional piece with a predictor for the step being taken.
@@ -217,9 +232,14 @@ class DenseHistory:
 
     def _too_old(self, t: float) -> ValueError:
         return ValueError(
-            f"a delayed argument t - tau = {t:.17g} lies before the oldest stored solution "
-            f"({self._tb[0]:.17g}): the delay exceeded tau_max = {self.window}"
+            f"a delayed argument t - tau = {t:.17g} lies more than tau_max = {self.window} "
+            f"before the step start {self._tb[self._np]:.17g}: the delay exceeded tau_max"
         )
+
+    def _check_window(self, alpha: np.ndarray) -> None:
+        amin = float(alpha.min())
+        if amin < self._tb[self._np] - self.window * (1 + 1e-12):
+            raise self._too_old(amin)
 
     def lookup(self, alpha: np.ndarray, overlap: bool) -> np.ndarray:
         """Values at the (clamped) delayed arguments ``alpha``.
@@ -235,7 +255,13 @@ class DenseHistory:
         -------
         ndarray, shape (m, n)
         """
+        if alpha.size <= 8:
+            out = self._lookup_few(alpha.tolist(), overlap)
+            if out is not None:
+                return out
         idx, imin = self._locate(alpha, overlap)
+        if self.window is not None:
+            self._check_window(alpha)
         if imin >= 0:
             th = alpha - self._tb.take(idx)
             th *= self._ih.take(idx)
@@ -256,6 +282,36 @@ class DenseHistory:
                 out[i] = hist(float(alpha[i]))
         return out
 
+    def _lookup_few(self, al: list[float], overlap: bool) -> np.ndarray | None:
+        """:meth:`lookup` for a handful of arguments, or ``None`` if one precedes the store."""
+        tbl = self._tbl
+        ihl = self._ihl
+        end = self._np + 1 if overlap else self._np
+        lo = self._lo
+        d1 = self.degree + 1
+        ks = []
+        rows = []
+        for a in al:
+            k = bisect_right(tbl, a, lo if a >= tbl[lo] else 0, end) - 1
+            if k < 0:
+                return None
+            th = (a - tbl[k]) * ihl[k]
+            p = 1.0
+            row = [1.0] * d1
+            for j in range(1, d1):
+                p *= th
+                row[j] = p
+            ks.append(k)
+            rows.append(row)
+        kmin = min(ks)
+        self._lo = kmin
+        if self.window is not None and min(al) < tbl[self._np] - self.window * (1 + 1e-12):
+            raise self._too_old(min(al))
+        v = np.array(rows)
+        if kmin == max(ks):
+            return v @ self._c[kmin]
+        return np.matmul(v[:, None, :], self._c[ks])[:, 0, :]
+
     def lookup_blocks(self, alpha: np.ndarray, blk: np.ndarray, overlap: bool) -> np.ndarray:
         """Values of single state blocks at their own delayed arguments (batch mode).
 
@@ -273,6 +329,8 @@ class DenseHistory:
         ndarray, shape (m, n // batch)
         """
         idx, imin = self._locate(alpha, overlap)
+        if self.window is not None:
+            self._check_window(alpha)
         if imin >= 0:
             th = alpha - self._tb.take(idx)
             th *= self._ih.take(idx)

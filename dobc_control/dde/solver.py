@@ -71,6 +71,9 @@ class DDEResult:
         Tracked discontinuity times in ``(t0, tf)`` that the steps landed on.
     breakpoint_orders : ndarray of int
         Lowest derivative of the solution that may jump at each breakpoint.
+    stored_pieces : int
+        Number of steps' continuous extensions held at the end (bounded by the largest
+        delay unless ``dense_output=True``).
     status : int
         ``0`` if the end of ``t_span`` was reached, ``-1`` if the run failed.
     message : str
@@ -88,6 +91,7 @@ class DDEResult:
     nfixed_point: int
     breakpoints: np.ndarray
     breakpoint_orders: np.ndarray
+    stored_pieces: int
     status: int
     message: str
     success: bool
@@ -247,6 +251,8 @@ class _Delays:
 
     def alpha_fns(self) -> list[Callable[[float], float]]:
         """Scalar ``alpha_j(t) = t - tau_j(t)`` of each non-constant delay (or trace)."""
+        if self.const is not None:
+            return []
         if self.batch:
             fn = self.funcs[0]
             return [
@@ -293,27 +299,17 @@ def _roots(alpha_row: np.ndarray, grid: np.ndarray, fn: Callable, b: float) -> l
     return out
 
 
-def _breakpoints(
+def _propagate(
     t0: float,
     tf: float,
     seeds: list[tuple[float, int]],
-    delays: _Delays,
+    consts: list[float],
+    pairs: list[tuple[np.ndarray, Callable]],
+    grid: np.ndarray | None,
     max_order: int,
-    tau_max: float | None,
-) -> tuple[np.ndarray, np.ndarray]:
-    """Breakpoints of order ``<= max_order`` in ``(t0, tf)`` propagated from ``seeds``."""
-    tol = 1e3 * _EPS * max(1.0, abs(t0), abs(tf))
-    consts = sorted({v for v in delays.constvals if v > 0 and math.isfinite(v)})
-    fns = delays.alpha_fns()
-    if fns:
-        grid = np.linspace(t0, tf, 257)
-        ag = delays.alpha_grid(grid)
-        scale = tau_max if tau_max else float(np.max(grid[None, :] - ag))
-        if scale > 0:
-            g = int(min(4097, max(257, 32 * (tf - t0) / scale + 1)))
-            if g > 257:
-                grid = np.linspace(t0, tf, g)
-                ag = delays.alpha_grid(grid)
+    tol: float,
+) -> dict[float, int]:
+    """Breakpoints (time -> lowest order) reached from ``seeds`` through the given delays."""
     found: dict[float, int] = {}
     frontier = [(t, o) for t, o in seeds if t < tf - tol]
     for t, o in frontier:
@@ -326,7 +322,7 @@ def _breakpoints(
                 continue
             for c in consts:
                 new.append((b + c, o + 1))
-            for row, fn in zip(ag if fns else (), fns, strict=False):
+            for row, fn in pairs:
                 new.extend((r, o + 1) for r in _roots(row, grid, fn, b) if r > b + tol)
         new = [(t, o) for t, o in new if t0 + tol < t < tf - tol]
         if not new:
@@ -347,9 +343,55 @@ def _breakpoints(
             warnings.warn(
                 f"more than {_MAX_BREAKPOINTS} breakpoints; propagation stopped",
                 RuntimeWarning,
-                stacklevel=3,
+                stacklevel=4,
             )
             break
+    return found
+
+
+def _breakpoints(
+    t0: float,
+    tf: float,
+    seeds: list[tuple[float, int]],
+    delays: _Delays,
+    max_order: int,
+    tau_max: float | None,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Breakpoints of order ``<= max_order`` in ``(t0, tf)`` propagated from ``seeds``.
+
+    In a single run a breakpoint propagates through every delay; in batch mode each trace's
+    breakpoints propagate through its own delay only, and the traces' sets are merged.
+    """
+    tol = 1e3 * _EPS * max(1.0, abs(t0), abs(tf))
+    fns = delays.alpha_fns()
+    grid = ag = None
+    if fns:
+        grid = np.linspace(t0, tf, 257)
+        ag = delays.alpha_grid(grid)
+        worst = float(np.max(grid[None, :] - ag))
+        if tau_max is not None and worst > tau_max * (1 + 1e-12) + _NEG_TAU:
+            raise ValueError(f"tau exceeds tau_max = {tau_max}: a delay reaches {worst!r}")
+        scale = tau_max if tau_max else worst
+        if scale > 0:
+            g = int(min(4097, max(257, 32 * (tf - t0) / scale + 1)))
+            if g > 257:
+                grid = np.linspace(t0, tf, g)
+                ag = delays.alpha_grid(grid)
+    if delays.batch:
+        groups = []
+        for b in range(delays.batch):
+            if fns:
+                groups.append(([], [(ag[b], fns[b])]))
+            else:
+                c = delays.constvals[b]
+                groups.append(([c] if c > 0 else [], []))
+    else:
+        consts = sorted({v for v in delays.constvals if v > 0 and math.isfinite(v)})
+        groups = [(consts, list(zip(ag, fns, strict=True)) if fns else [])]
+    found: dict[float, int] = {}
+    for consts, pairs in groups:
+        for t, o in _propagate(t0, tf, seeds, consts, pairs, grid, max_order, tol).items():
+            found[t] = min(o, found.get(t, o))
     if not found:
         return np.empty(0), np.empty(0, dtype=int)
     items = sorted(found.items())
@@ -569,7 +611,16 @@ def solve_dde(
     if not all(math.isfinite(d) for d in disc):
         raise ValueError("discontinuities must be finite times")
     if track_discontinuities is None:
-        track_discontinuities = not batch
+        track_discontinuities = 2 if batch else True
+    if isinstance(track_discontinuities, bool) or track_discontinuities is None:
+        max_bp_order = rk.order if track_discontinuities else 0
+    elif isinstance(track_discontinuities, numbers.Integral) and track_discontinuities >= 0:
+        max_bp_order = min(int(track_discontinuities), rk.order)
+    else:
+        raise ValueError(
+            "track_discontinuities must be a bool or a non-negative integer (the highest "
+            f"breakpoint order to track), got {track_discontinuities!r}"
+        )
     if blowup is None:
         blowup = 1e12 * max(1.0, float(np.max(np.abs(y0))))
     else:
@@ -609,8 +660,8 @@ def solve_dde(
             seeds.append((d, 0))
         elif d < tf:
             seeds.append((d, 1))
-    if track_discontinuities:
-        bps, bp_orders = _breakpoints(t0, tf, seeds, delays, rk.order, tau_max)
+    if max_bp_order > 0:
+        bps, bp_orders = _breakpoints(t0, tf, seeds, delays, max_bp_order, tau_max)
     else:
         keep = sorted({d for d in disc if t0 < d < tf})
         bps, bp_orders = np.array(keep, dtype=float), np.ones(len(keep), dtype=int)
@@ -625,7 +676,6 @@ def solve_dde(
     multi = delays.multi
     k_del = delays.k
     blk = np.tile(np.arange(batch), m_nodes) if batch else None
-    yd_shape = (m_nodes, batch, nb) if batch else ((m_nodes, k_del, n) if multi else None)
     wide = bool(multi or batch)
 
     # t_eval is filled lazily from the stored pieces, in vectorised chunks: just before
@@ -678,9 +728,9 @@ def solve_dde(
 
     def delayed_values(alpha: np.ndarray, overlap: bool) -> np.ndarray:
         if batch:
-            return lookup_blocks(alpha, blk, overlap).reshape(yd_shape)
+            return lookup_blocks(alpha, blk[: alpha.size], overlap).reshape(-1, batch, nb)
         v = lookup(alpha, overlap)
-        return v.reshape(yd_shape) if multi else v
+        return v.reshape(-1, k_del, n) if multi else v
 
     # ------------------------------------------------------------------ initial stage
     nfev = 0
@@ -715,6 +765,7 @@ def solve_dde(
             nfixed_point=nfp,
             breakpoints=bps,
             breakpoint_orders=bp_orders,
+            stored_pieces=hist.n_pieces,
             status=status,
             message=message,
             success=status == 0,
