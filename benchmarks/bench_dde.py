@@ -1,0 +1,185 @@
+"""Benchmark of :func:`dobc_control.dde.solve_dde` on the paper's nine-state closed loop.
+
+Run ``python benchmarks/bench_dde.py [--repeats N]``.  Printed, side by side in one run:
+
+1. ``solve_dde`` (tau(t) = 0.5 + 0.5 sin t, 20 s, rtol 1e-6, atol 1e-9, 2001 output points)
+   against ``scipy.integrate.solve_ivp(method="RK45")`` on the same loop with x(t - tau)
+   replaced by x(t), at the same tolerances and output points; medians of interleaved runs,
+   their ratio, the number of right-hand side evaluations and the solver time per evaluation
+   beyond the right-hand side itself.  Done for the loop written equation by equation
+   (``tests/reference_dde.py``) and for the same loop with its matrices pre-multiplied, which
+   shows the stepping overhead more clearly.
+2. Accuracy at rtol 1e-6 and 1e-8 against a reference that two independent methods agree on:
+   ``solve_dde`` at rtol 1e-12 and fixed-step RK4 (h = 1e-3) with Hermite history, steps
+   split at the propagated breakpoints.
+3. A batch of 64 traces (their own uncertainty phase and delay phase) stepped together,
+   against 16 single runs of the same kind of trace.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+from scipy.integrate import solve_ivp
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+import reference_dde as ref
+
+from dobc_control.dde import solve_dde
+
+RTOL, ATOL = 1e-6, 1e-9
+T_EVAL = np.linspace(0.0, 20.0, 2001)
+
+
+def fused_rhs():
+    """The same loop as ``z' = M z + Md z(t - tau) + [F(t)(E1 x + E2 x_d); 0; 0]``."""
+    A, AD, B, K, L, V, W = ref.A, ref.AD, ref.B, ref.K, ref.L, ref.V, ref.W
+    ux = K + V @ L  # u = K x - V (sigma - L x)
+    wl = W + L @ B @ V
+    M = np.zeros((9, 9))
+    Md = np.zeros((9, 9))
+    M[:3, :3] = A + B @ ux
+    M[:3, 3:6] = B @ V
+    M[:3, 6:] = -B @ V
+    Md[:3, :3] = AD
+    M[3:6, 3:6] = W
+    M[6:, :3] = -wl @ L + L @ A + L @ B @ ux
+    M[6:, 6:] = wl - L @ B @ V
+    Md[6:, :3] = L @ AD
+    e1, e2 = np.diag(ref.E1).copy(), np.diag(ref.E2).copy()
+
+    def rhs(t, z, zd):
+        out = M @ z + Md @ zd
+        sn = 0.5 * math.sin(t)
+        out[:3] += np.array([sn, 0.5 * math.cos(t), sn]) * (e1 * z[:3] + e2 * zd[:3])
+        return out
+
+    return rhs
+
+
+def per_call(f, *args, n=3000):
+    t1 = time.perf_counter()
+    for _ in range(n):
+        f(*args)
+    return (time.perf_counter() - t1) / n
+
+
+def bench_single(loop, rhs, label, repeats):
+    td, ti = [], []
+    for _ in range(repeats):  # interleaved, so that machine load affects both alike
+        t1 = time.perf_counter()
+        sd = solve_dde(rhs, loop.t_span, loop.z0, loop.tau, rtol=RTOL, atol=ATOL,
+                       t_eval=T_EVAL, tau_max=loop.tau_max)  # fmt: skip
+        td.append(time.perf_counter() - t1)
+        t1 = time.perf_counter()
+        si = solve_ivp(lambda t, z: rhs(t, z, z), loop.t_span, loop.z0, method="RK45",
+                       rtol=RTOL, atol=ATOL, t_eval=T_EVAL)  # fmt: skip
+        ti.append(time.perf_counter() - t1)
+    assert sd.success and si.success
+    td, ti = np.array(td), np.array(ti)
+    r = per_call(rhs, 0.3, loop.z0, loop.z0)
+    md, mi = np.median(td), np.median(ti)
+    print(f"  {label}: one right-hand side call {r * 1e6:.1f} us")
+    print(
+        f"    solve_dde            {md * 1e3:7.1f} ms   nfev {sd.nfev:5d}   "
+        f"{(md / sd.nfev - r) * 1e6:4.1f} us/eval beyond fun   "
+        f"(steps {sd.naccept}, rejected {sd.nreject}, fixed-point passes {sd.nfixed_point})"
+    )
+    print(
+        f"    solve_ivp RK45, tau=0 {mi * 1e3:6.1f} ms   nfev {si.nfev:5d}   "
+        f"{(mi / si.nfev - r) * 1e6:4.1f} us/eval beyond fun"
+    )
+    print(
+        f"    ratio dde / ivp: median of per-pair ratios {np.median(td / ti):.2f}, "
+        f"of medians {md / mi:.2f};  per evaluation {(md / sd.nfev) / (mi / si.nfev):.2f}"
+    )
+    return md / mi
+
+
+def bench_accuracy(loop):
+    t1 = time.perf_counter()
+    hi = solve_dde(loop.rhs, loop.t_span, loop.z0, loop.tau, rtol=1e-12, atol=1e-15,
+                   t_eval=T_EVAL, tau_max=loop.tau_max)  # fmt: skip
+    t_hi = time.perf_counter() - t1
+    bps = ref.delay_breakpoints(loop.tau, *loop.t_span)
+    t1 = time.perf_counter()
+    _, rk4 = ref.rk4_method_of_steps(loop.rhs, loop.t_span, loop.z0, loop.tau, 1e-3, T_EVAL, bps)
+    t_rk4 = time.perf_counter() - t1
+    print(
+        f"  reference: solve_dde rtol 1e-12 ({t_hi:.2f} s, nfev {hi.nfev}) vs RK4 h = 1e-3 "
+        f"({t_rk4:.1f} s): max |diff| = {np.max(np.abs(hi.y - rk4)):.1e}"
+    )
+    for rtol, atol in ((1e-6, 1e-9), (1e-8, 1e-11), (1e-8, 1e-9)):
+        t1 = time.perf_counter()
+        s = solve_dde(loop.rhs, loop.t_span, loop.z0, loop.tau, rtol=rtol, atol=atol,
+                      t_eval=T_EVAL, tau_max=loop.tau_max)  # fmt: skip
+        dt = time.perf_counter() - t1
+        print(
+            f"    rtol {rtol:.0e} atol {atol:.0e}: max abs error {np.max(np.abs(s.y - hi.y)):.1e}"
+            f"  (vs RK4 {np.max(np.abs(s.y - rk4)):.1e}),  {dt * 1e3:.0f} ms, nfev {s.nfev}"
+        )
+
+
+def bench_batch(repeats):
+    B = 64
+    rng = np.random.default_rng(0)
+    ph = rng.uniform(0, 2 * np.pi, B)
+    dph = rng.uniform(0, 2 * np.pi, B)
+    rhs, z0, tau, tau_max, t_span = ref.paper_closed_loop_batch(ph, dph)
+    singles = []
+    for b in range(16):
+        loop = ref.paper_closed_loop(phase=ph[b])
+        singles.append((loop, lambda t, _p=dph[b]: 0.5 + 0.5 * np.sin(t + _p)))
+    tb, ts = [], []
+    for _ in range(repeats):
+        t1 = time.perf_counter()
+        sb = solve_dde(rhs, t_span, z0, tau, batch=B, tau_max=tau_max, rtol=RTOL, atol=ATOL,
+                       t_eval=T_EVAL)  # fmt: skip
+        tb.append(time.perf_counter() - t1)
+        t1 = time.perf_counter()
+        outs = [solve_dde(lp.rhs, t_span, lp.z0, tb_, tau_max=1.0, rtol=RTOL, atol=ATOL,
+                          t_eval=T_EVAL) for lp, tb_ in singles]  # fmt: skip
+        ts.append(time.perf_counter() - t1)
+    diff = max(np.max(np.abs(sb.y[9 * b : 9 * b + 9] - o.y)) for b, o in enumerate(outs))
+    mb, ms = np.median(tb), np.median(ts)
+    print(
+        f"  64 traces in one batch   {mb * 1e3:7.1f} ms   nfev {sb.nfev} (steps {sb.naccept}, "
+        f"rejected {sb.nreject}, fixed-point passes {sb.nfixed_point}, "
+        f"breakpoints {sb.breakpoints.size})"
+    )
+    print(f"  16 single runs           {ms * 1e3:7.1f} ms   nfev {sum(o.nfev for o in outs)}")
+    print(
+        f"  ratio batch(64) / 16 singles: {mb / ms:.2f}  (per trace: {mb / 64 * 1e3:.2f} ms vs "
+        f"{ms / 16 * 1e3:.2f} ms);  max |batch - single| over the 16 traces {diff:.1e}"
+    )
+    return mb / ms
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--repeats", type=int, default=9)
+    parser.add_argument("--skip-accuracy", action="store_true")
+    args = parser.parse_args()
+    loop = ref.paper_closed_loop()
+    print(
+        "1. closed loop, 20 s, rtol 1e-6, atol 1e-9, 2001 output points "
+        f"(medians of {args.repeats} interleaved runs)"
+    )
+    bench_single(loop, loop.rhs, "loop written equation by equation", args.repeats)
+    bench_single(loop, fused_rhs(), "loop with pre-multiplied matrices", args.repeats)
+    if not args.skip_accuracy:
+        print("2. accuracy (max abs error over the 9 states and 2001 points)")
+        bench_accuracy(loop)
+    print(f"3. batch mode (medians of {max(3, args.repeats // 3)} runs)")
+    bench_batch(max(3, args.repeats // 3))
+
+
+if __name__ == "__main__":
+    main()
