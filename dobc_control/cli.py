@@ -82,7 +82,7 @@ def run_demo(args: argparse.Namespace) -> dict[str, Any]:
     plant, exo = fighter.plant(), fighter.exosystem()
     initial = {"x0": fighter.X0, "xi0": fighter.XI0, "dhat0": fighter.D_HAT0}
     design_kwargs = {"alpha": fighter.ALPHA, "observer_decay": args.observer_decay}
-    with _progress(6, args.quiet) as step:
+    with _progress(7, args.quiet) as step:
         report = run_case(
             plant,
             exo,
@@ -117,7 +117,7 @@ def run_design(args: argparse.Namespace) -> dict[str, Any]:
 
     spec = load_spec(args.spec)
     out = _output_folder(args.out, args.force)
-    with _progress(4 if spec.simulation else 1, args.quiet) as step:
+    with _progress(5 if spec.simulation else 2, args.quiet) as step:
         report = run_case(spec.plant, spec.exo, spec.design, spec.simulation, out, step)
     _write_json(out / "report.json", report)
     _print_summary(report)
@@ -136,6 +136,7 @@ def run_case(
     units: Sequence[str] | None = None,
 ) -> dict[str, Any]:
     """Design, check and (optionally) simulate one case; write its figures; return its report."""
+    from .analysis import analyse_design
     from .design import dobc_design, verify_certificate
 
     step("solving LMI (14)")
@@ -160,6 +161,8 @@ def run_case(
     }
     if "search" in design.solver:
         report["solver"]["alpha_search_solves"] = design.solver["search"]["solves"]
+    step("roots, delay margin and margins of (14)")
+    report["analysis"] = _analysis_summary(analyse_design(plant, exo, design, robustness=True))
     if simulation:
         report.update(_simulate_case(plant, exo, design, simulation, out, step, units))
     return report
@@ -267,6 +270,25 @@ def _steady_state(resp) -> list[float]:
     return np.abs(x).max(axis=1).tolist()
 
 
+def _analysis_summary(analysis) -> dict[str, Any]:
+    summary = {
+        "tau_for_roots": analysis.tau,
+        "rightmost_roots": _complex_list(analysis.rightmost_roots),
+        "spectral_abscissa": analysis.spectral_abscissa,
+        "delay_margin": analysis.delay_margin if np.isfinite(analysis.delay_margin) else "inf",
+        "stable_delay_intervals": [list(iv) for iv in analysis.stable_delay_intervals],
+    }
+    for key in ("uncertainty_margin", "delay_rate_margin"):
+        margin = getattr(analysis, key)
+        if margin is not None:
+            summary[key] = {
+                "value": margin.value,
+                "bracket": list(margin.bracket),
+                "solves": margin.solves,
+            }
+    return summary
+
+
 def _certificate_summary(report) -> dict[str, Any]:
     return {
         "feasible": report.feasible,
@@ -310,6 +332,15 @@ def _print_summary(report: dict[str, Any]) -> None:
             ", ".join(f"{re:.3f}{im:+.3f}j" for re, im in report["observer_eigenvalues"]),
         ),
     ]
+    if "analysis" in report:
+        analysis = report["analysis"]
+        rows.append(("nominal delay margin", f"{analysis['delay_margin']} (constant delays)"))
+        for key, label in (
+            ("uncertainty_margin", "uncertainty scale margin of (14)"),
+            ("delay_rate_margin", "tau_rate margin of (14)"),
+        ):
+            if key in analysis:
+                rows.append((label, f"{analysis[key]['value']:.4g}"))
     if "steady_state_error" in report:
         sse = report["steady_state_error"]
         lo, hi = sse["window_s"]

@@ -45,6 +45,12 @@ def test_demo_writes_the_papers_figures_and_report(demo_report):
     assert printed["max_eig"] == pytest.approx(4.948, abs=1e-3)
     assert printed["violated_blocks"] == ["Lambda22"]
     assert np.array(report["K"]).shape == (2, 3) and np.array(report["L"]).shape == (3, 3)
+    analysis = report["analysis"]
+    # (14) is delay-independent: its certificate rules out any finite constant-delay margin.
+    assert analysis["delay_margin"] == "inf" and analysis["spectral_abscissa"] < 0
+    # (14) holds at the plant's own uncertainty (scale 1) and rate 0.5, so the margins exceed them.
+    assert analysis["uncertainty_margin"]["value"] >= 1.0
+    assert analysis["delay_rate_margin"]["value"] >= 0.5
 
 
 def test_demo_shows_the_compensation_removes_the_steady_state_error(demo_report):
