@@ -36,14 +36,14 @@ _EPS = float(np.finfo(float).eps)
 _SAFETY = 0.9
 _MIN_FACTOR = 0.2
 _MAX_FACTOR = 10.0
-# fixed-point iteration of overlapping steps: converged once the new state moves by less
-# than this fraction of the local tolerance between two passes
+# fixed-point iteration of overlapping steps: converged once the estimated distance to the
+# fixed point, rho / (1 - rho) times the last change, is below this fraction of the local
+# tolerance
 _FP_TOL = 0.1
 _FP_MAX = 12
 # round-off allowance for a delay function that should be >= 0 (t - tau is clamped to t)
 _NEG_TAU = 64 * _EPS
 _MAX_BREAKPOINTS = 100_000
-_DEBUG = False
 
 DelaySpec = float | Callable[[float], float] | Sequence[float | Callable[[float], float]]
 
@@ -470,9 +470,11 @@ def solve_dde(
     discontinuities : sequence of float, optional
         Times in ``(t0, tf)`` where ``fun`` itself is not smooth; the steps land on them and
         on their propagations.  Times ``<= t0`` are taken as jumps of the history.
-    track_discontinuities : bool, optional
-        Propagate breakpoints through the delays (default ``True``, but ``False`` in batch
-        mode, see Notes).
+    track_discontinuities : bool or int, optional
+        Propagate breakpoints through the delays and step onto them: ``True`` up to the
+        method's order, an integer ``k`` up to order ``k`` (``1``: only ``t0`` and
+        ``discontinuities``), ``False`` not at all (the ``discontinuities`` are still stepped
+        onto).  Default ``True``, and ``2`` in batch mode (see Notes).
     batch : int, optional
         Number ``B`` of independent traces stepped together; the state is ``B`` equal
         blocks.  The error norm is the largest per-trace RMS norm.
@@ -503,17 +505,26 @@ def solve_dde(
     costs accuracy only through the error control's step rejections.
 
     *Batch mode.*  Every trace's delayed block is looked up at its own argument in one
-    vectorised gather.  The union of all traces' propagated breakpoints would force about
-    ``B`` times more steps, so by default batch runs land only on ``t0``-independent
-    ``discontinuities`` and let the error control handle the (order >= 2) derivative jumps;
-    ``track_discontinuities=True`` tracks the union.  A blow-up or non-finite value in any
-    trace ends the whole batch.
+    vectorised gather, and each trace's breakpoints propagate through its own delay only.
+    Every tracked breakpoint of every trace is a step of the whole batch, so by default only
+    the first generation (order 2: where ``t - tau_b(t)`` meets ``t0`` or a
+    ``discontinuities`` entry, about ``B`` extra steps) is tracked; the higher orders are
+    left to the error control, which handles them at little cost (``track_discontinuities``
+    overrides this).  Leaving out the order-2 ones too costs accuracy: the error estimate
+    misjudges steps across a jump of ``y''``.  The error norm is the largest per-trace norm,
+    so each trace meets the tolerance.  A blow-up or non-finite value in any trace ends the
+    whole batch, and a single trace with a delay shorter than the step makes the whole
+    batch iterate that step.
 
     *Overlapping.*  A step longer than a delay is computed from a prediction of its own
-    interpolant, then recomputed (from the first affected stage) on the interpolant of the
-    last pass until the end state changes by less than ``1e-3`` of the local tolerance;
-    steps that do not converge in 12 passes are halved.  A constant zero delay is the
-    ordinary differential equation ``y' = fun(t, y, y)`` and is integrated as such.
+    interpolant (the previous piece continued), then recomputed, from the first stage whose
+    delayed argument lies in the step, on the continuous extension of the last pass.  With
+    ``d`` the scaled change of the end state between passes and ``rho`` the observed
+    contraction, the iteration stops once ``rho d / (1 - rho) <= 0.1`` (the remaining
+    fixed-point error is a tenth of the local tolerance); at least one such re-evaluation is
+    always made, and steps that diverge or do not converge in 12 passes are halved.  A
+    constant zero delay is the ordinary differential equation ``y' = fun(t, y, y)`` and is
+    integrated as such.
 
     Examples
     --------
