@@ -427,10 +427,11 @@ def _search_alpha(
 
     Each alpha is solved in the normalised form of (14) (a congruence with the same feasible set
     whose constant blocks are -I), so that the levels t of different alphas compare. Starts at
-    alpha = (1, 1, 1, 1) (clipped to the box), tries the eight moves of +-step along each
-    log10(alpha_i), takes the best improvement, and halves the step when none improves, from a
-    step of one decade down to 1/8 of a decade. The level t is informative on both sides of
-    feasibility, so the search descends from an infeasible start towards feasible alphas.
+    alpha = (1, 1, 1, 1) (clipped to the box), polls the eight moves of +-step along each
+    log10(alpha_i), moves to the first that improves (polling its direction first next time),
+    and halves the step when none improves, from one decade down to 1/8 of a decade. The level
+    t is informative on both sides of feasibility, so the search descends from an infeasible
+    start towards feasible alphas.
     """
     lo, hi = (math.log10(float(b)) for b in box)
     if not (math.isfinite(lo) and math.isfinite(hi) and lo < hi):
@@ -447,20 +448,24 @@ def _search_alpha(
 
     current = tuple(min(max(0.0, lo), hi) for _ in range(4))
     best = solve_at(current)
+    directions = [(i, sign) for i in range(4) for sign in (1.0, -1.0)]
     step = 1.0
     while step >= 0.125 - 1e-12:
-        moves = []
-        for i in range(4):
-            for sign in (1.0, -1.0):
-                point = list(current)
-                point[i] = min(max(point[i] + sign * step, lo), hi)
-                moves.append(tuple(round(c, 6) for c in point))
-        candidates = [solve_at(p) for p in moves if p != current]
-        winner = min(candidates, key=lambda s: s.level, default=best)
-        if winner.level < best.level - 1e-9:
-            best = winner
-            current = tuple(round(math.log10(a), 6) for a in winner.alpha)
-        else:
+        improved = False
+        for k, (i, sign) in enumerate(directions):
+            point = list(current)
+            point[i] = min(max(point[i] + sign * step, lo), hi)
+            candidate = tuple(round(c, 6) for c in point)
+            if candidate == current:
+                continue
+            trial = solve_at(candidate)
+            if trial.level < best.level - 1e-9:
+                # Opportunistic polling: take the first improvement, and try its direction first
+                # next time (a successful direction tends to stay successful).
+                best, current, improved = trial, candidate, True
+                directions.insert(0, directions.pop(k))
+                break
+        if not improved:
             step /= 2
     log = {
         "solves": len(cache),

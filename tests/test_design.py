@@ -387,3 +387,10 @@ def test_alpha_search_refuses_when_nothing_in_the_box_works():
         dc.dobc_design(
             plant, dc.ExosystemDisturbance.constant(), alpha="search", search_box=(10.0, 0.1)
         )
+
+
+def test_alpha_search_improves_the_normalised_margin(models, design):
+    """The search starts at alpha = 1 and only accepts improvements of the normalised level."""
+    searched = dc.dobc_design(*models, alpha="search")
+    assert searched.report.normalised_max_eig <= design.report.normalised_max_eig + 1e-6
+    assert searched.report.normalised_max_eig < 0 and searched.margin < 0

@@ -40,6 +40,10 @@ class CertificateReport:
         off-diagonal coupling can repair.
     violated_blocks : list of str
         The diagonal blocks with a non-negative largest eigenvalue.
+    normalised_max_eig : float
+        Largest eigenvalue after the congruence that scales blocks 5-7 so that their constant
+        diagonal blocks are -I. Same sign as `max_eig`, but comparable across alphas (in (14)
+        itself the constant blocks bound the largest eigenvalue by an alpha-dependent value).
     K, L : ndarray
         The gains the certificate implies, K = Y X^-1 and L = P2^-1 H (Theorem 1), when X and P2
         are invertible.
@@ -50,13 +54,17 @@ class CertificateReport:
     positive: dict[str, float]
     block_max_eig: dict[str, float]
     violated_blocks: list[str]
+    normalised_max_eig: float
     matrix: NDArray = field(repr=False)
     K: NDArray | None = field(default=None, repr=False)
     L: NDArray | None = field(default=None, repr=False)
 
     def __str__(self) -> str:
         verdict = "satisfies" if self.feasible else "violates"
-        lines = [f"Certificate {verdict} LMI (14): largest eigenvalue {self.max_eig:+.6g}"]
+        lines = [
+            f"Certificate {verdict} LMI (14): largest eigenvalue {self.max_eig:+.6g} "
+            f"(normalised {self.normalised_max_eig:+.6g})"
+        ]
         lines += [f"  min eig {k}: {v:+.6g}" for k, v in self.positive.items()]
         lines += [f"  max eig {k}: {v:+.6g}" for k, v in self.block_max_eig.items()]
         if self.violated_blocks:
@@ -200,6 +208,14 @@ def check_certificate(
     violated = [name for name, value in block_max.items() if value >= 0]
     violated += [f"{key} > 0" for key, value in positive.items() if value <= 0]
     feasible = max_eig < 0 and all(value > 0 for value in positive.values())
+    scale = np.ones(M.shape[0])
+    if data.has_uncertainty:
+        a1, a2, a3, a4 = alpha
+        for s, factor in zip(slices[4:], (1 / a1 + 1 / a3, a3 + a4, 1 / a2 + 1 / a4), strict=True):
+            scale[s] = np.sqrt(factor)
+    normalised = (
+        float(np.linalg.eigvalsh(scale[:, None] * M * scale[None, :])[-1]) if M.size else -np.inf
+    )
     K = L = None
     if positive["X"] > 0:
         K = np.linalg.solve(c["X"].T, c["Y"].T).T
@@ -211,6 +227,7 @@ def check_certificate(
         positive=positive,
         block_max_eig=block_max,
         violated_blocks=violated,
+        normalised_max_eig=normalised,
         matrix=M,
         K=K,
         L=L,
