@@ -16,12 +16,13 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from ._validation import as_matrix
 from .exceptions import InfeasibleLMIError
 from .lmi.certificate import CertificateReport, check_certificate
 from .lmi.data import Theorem1Data, check_alpha
 from .lmi.solve import solve_problem
 from .lmi.theorem1 import build_theorem1_problem
-from .systems import ExosystemDisturbance, PicklableStateSpace, UncertainDelaySystem, as_matrix
+from .systems import ExosystemDisturbance, PicklableStateSpace, UncertainDelaySystem
 
 __all__ = ["ControllerObserver", "dobc_design", "verify_certificate"]
 

@@ -21,9 +21,10 @@ import control as ct
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from ._validation import as_vector
 from .dde import solve_dde
 from .design import ControllerObserver
-from .systems import ExosystemDisturbance, UncertainDelaySystem, as_vector
+from .systems import ExosystemDisturbance, UncertainDelaySystem
 
 __all__ = ["ClosedLoop", "closed_loop", "simulate"]
 
@@ -86,6 +87,22 @@ class ClosedLoop:
             return dz
 
         return f
+
+    @property
+    def output_labels(self) -> list[str]:
+        """Names of the rows of :meth:`outputs`: the plant's states, d[j], d_hat[j], u[j]."""
+        m = self.m
+        return (
+            list(self.state_labels[: self.n])
+            + [f"d[{j}]" for j in range(m)]
+            + [f"d_hat[{j}]" for j in range(m)]
+            + [f"u[{j}]" for j in range(m)]
+        )
+
+    def outputs(self, z: NDArray, d: NDArray | None = None) -> NDArray:
+        """The rows x, d, d_hat, u (as :attr:`output_labels`) along a trajectory z (N, T)."""
+        s = self.signals(z, d)
+        return np.vstack([s["x"], s["d"], s["d_hat"], s["u"]])
 
     def signals(self, z: NDArray, d: NDArray | None = None) -> dict[str, NDArray]:
         """x, d, d_hat, u along a trajectory z of shape (N, T) (d given when not in z)."""
@@ -221,15 +238,7 @@ def simulate(
         raise ValueError("disturbance must be a callable d(t) returning shape (m,)")
     elif xi0 is not None:
         raise ValueError("give either xi0 (exosystem) or disturbance (a signal), not both")
-    if dhat0 is not None and xi_hat0 is not None:
-        raise ValueError("give either dhat0 or xi_hat0, not both")
-    if dhat0 is not None:
-        xi_hat = np.linalg.pinv(exo.V) @ as_vector(dhat0, "dhat0", m)
-    elif xi_hat0 is not None:
-        xi_hat = as_vector(xi_hat0, "xi_hat0", q)
-    else:
-        xi_hat = np.zeros(q)
-    sigma0 = xi_hat + design.L @ x0
+    sigma0 = initial_estimate(exo, dhat0, xi_hat0) + design.L @ x0
     tail = np.concatenate([xi0, sigma0]) if disturbance is None else sigma0
     past = _history(history, x0, tail)
     if t_eval is None:
@@ -248,6 +257,20 @@ def simulate(
         **({"tau_max": plant.tau_max} if callable(plant.tau) else {}),
     )
     return _response(loop, sol, d_signal, plant, design)
+
+
+def initial_estimate(
+    exo: ExosystemDisturbance, dhat0: ArrayLike | None, xi_hat0: ArrayLike | None
+) -> NDArray:
+    r"""The observer's initial :math:`\hat\xi_0`: given, lifted from :math:`\hat d_0` as
+    :math:`V^+ \hat d_0` (least norm), or zero."""
+    if dhat0 is not None and xi_hat0 is not None:
+        raise ValueError("give either dhat0 or xi_hat0, not both")
+    if dhat0 is not None:
+        return np.linalg.pinv(exo.V) @ as_vector(dhat0, "dhat0", exo.noutputs)
+    if xi_hat0 is not None:
+        return as_vector(xi_hat0, "xi_hat0", exo.nstates)
+    return np.zeros(exo.nstates)
 
 
 def _check_models(plant, exo, design) -> None:
@@ -297,23 +320,14 @@ def _response(loop: ClosedLoop, sol, d_signal, plant, design) -> ct.TimeResponse
         if d_signal is None
         else np.column_stack([d_signal(ti) for ti in t]).reshape(loop.m, t.size)
     )
-    s = loop.signals(z, d)
-    outputs = np.vstack([s["x"], s["d"], s["d_hat"], s["u"]])
-    m = loop.m
-    labels = (
-        list(plant.state_labels)
-        + [f"d[{j}]" for j in range(m)]
-        + [f"d_hat[{j}]" for j in range(m)]
-        + [f"u[{j}]" for j in range(m)]
-    )
     title = "DOBC closed loop" + ("" if design.compensate else " without compensation")
     return ct.TimeResponseData(
         t,
-        outputs,
+        loop.outputs(z, d),
         z,
         inputs=None,
         issiso=False,
-        output_labels=labels,
+        output_labels=loop.output_labels,
         state_labels=list(loop.state_labels),
         title=title,
         sysname=plant.name,

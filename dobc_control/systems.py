@@ -17,6 +17,8 @@ import control as ct
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from ._validation import as_matrix, as_vector, finite_number, positive_int
+
 __all__ = [
     "ExosystemDisturbance",
     "ExosystemWarning",
@@ -31,72 +33,6 @@ _TOL = 1e-9
 
 class ExosystemWarning(UserWarning):
     """The exosystem is not neutrally stable, as the paper assumes of (6)."""
-
-
-def as_matrix(value: ArrayLike, name: str, shape: tuple[int | None, int | None]) -> NDArray:
-    """Return `value` as a finite 2-D float array of the expected shape.
-
-    Parameters
-    ----------
-    value : array_like
-        The data. A 1-D array is accepted only where one of the expected dimensions is 1.
-    name : str
-        The argument's name, used in error messages.
-    shape : tuple of (int or None)
-        Expected (rows, columns); ``None`` accepts any size.
-
-    Raises
-    ------
-    ValueError
-        If the data is not numeric, not finite, or not of the expected shape.
-    """
-    try:
-        array = np.array(value, dtype=float)
-    except (TypeError, ValueError) as exc:
-        raise ValueError(f"{name} must be a numeric matrix; got {value!r}") from exc
-    rows, cols = shape
-    if array.ndim == 0 and rows in (None, 1) and cols in (None, 1):
-        array = array.reshape(1, 1)
-    elif array.ndim == 1:
-        if cols == 1 and rows in (None, array.size):
-            array = array.reshape(-1, 1)
-        elif rows in (None, 1) and cols in (None, array.size):
-            array = array.reshape(1, -1)
-    if array.ndim != 2:
-        raise ValueError(f"{name} must be a 2-D matrix; got an array of shape {array.shape}")
-    expected = tuple("any" if s is None else s for s in shape)
-    if (rows is not None and array.shape[0] != rows) or (
-        cols is not None and array.shape[1] != cols
-    ):
-        raise ValueError(
-            f"{name} must have shape ({expected[0]}, {expected[1]}); got {array.shape}"
-        )
-    if not np.all(np.isfinite(array)):
-        raise ValueError(f"{name} must have finite entries only")
-    return array
-
-
-def as_vector(value: ArrayLike, name: str, size: int) -> NDArray:
-    """Return `value` as a finite 1-D float array of `size` entries (a column or row is accepted).
-
-    Raises
-    ------
-    ValueError
-        If the data is not numeric, not finite, or not of `size` entries.
-    """
-    try:
-        array = np.array(value, dtype=float)
-    except (TypeError, ValueError) as exc:
-        raise ValueError(f"{name} must be a vector of {size} numbers; got {value!r}") from exc
-    if array.ndim == 2 and 1 in array.shape:
-        array = array.ravel()
-    if array.ndim == 0 and size == 1:
-        array = array.reshape(1)
-    if array.shape != (size,):
-        raise ValueError(f"{name} must be a vector of {size} numbers; got shape {array.shape}")
-    if not np.all(np.isfinite(array)):
-        raise ValueError(f"{name} must have finite entries only")
-    return array
 
 
 class PicklableStateSpace(ct.StateSpace):
@@ -367,7 +303,7 @@ class ExosystemDisturbance(PicklableStateSpace):
     @classmethod
     def constant(cls, outputs: int = 1, **kwargs: Any) -> ExosystemDisturbance:
         """An unknown constant load on each of `outputs` channels: W = 0, V = I (section 3)."""
-        m = _positive_int(outputs, "outputs")
+        m = positive_int(outputs, "outputs")
         return cls(np.zeros((m, m)), np.eye(m), **kwargs)
 
     @classmethod
@@ -403,7 +339,7 @@ class ExosystemDisturbance(PicklableStateSpace):
             raise ValueError(f"omegas must be positive frequencies in rad/s; got {freqs.tolist()}")
         if np.unique(freqs).size != freqs.size:
             raise ValueError(f"omegas must be distinct; got {freqs.tolist()}")
-        m = _positive_int(outputs, "outputs")
+        m = positive_int(outputs, "outputs")
         blocks = [np.array([[0.0, w], [-w, 0.0]]) for w in freqs]
         reads = [np.array([[1.0, 0.0]]) for _ in freqs]
         if constant:
@@ -469,8 +405,8 @@ def _uncertainty_structure(
 
 
 def _delay_bounds(tau_max: float, tau_rate: float) -> tuple[float, float]:
-    tau_max = _finite_float(tau_max, "tau_max")
-    tau_rate = _finite_float(tau_rate, "tau_rate")
+    tau_max = finite_number(tau_max, "tau_max")
+    tau_rate = finite_number(tau_rate, "tau_rate")
     if tau_max < 0:
         raise ValueError(f"tau_max must be >= 0 (2); got {tau_max:g}")
     if not 0 <= tau_rate < 1:
@@ -489,7 +425,7 @@ def _checked_delay(
     if tau is None:
         return tau_max
     if not callable(tau):
-        value = _finite_float(tau, "tau")
+        value = finite_number(tau, "tau")
         if not 0 <= value <= tau_max + _TOL:
             raise ValueError(f"tau must lie in [0, tau_max] = [0, {tau_max:g}]; got {value:g}")
         return value
@@ -545,22 +481,6 @@ def _checked_uncertainty(
             f"its norm is {norms.max():.6g}"
         )
     return F
-
-
-def _finite_float(value: Any, name: str) -> float:
-    try:
-        result = float(value)
-    except (TypeError, ValueError) as exc:
-        raise ValueError(f"{name} must be a number; got {value!r}") from exc
-    if not np.isfinite(result):
-        raise ValueError(f"{name} must be finite; got {value!r}")
-    return result
-
-
-def _positive_int(value: Any, name: str) -> int:
-    if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < 1:
-        raise ValueError(f"{name} must be a positive integer; got {value!r}")
-    return int(value)
 
 
 def _block_diag(blocks: Sequence[NDArray]) -> NDArray:

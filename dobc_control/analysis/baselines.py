@@ -115,10 +115,11 @@ import numpy as np
 import picos
 from numpy.typing import ArrayLike, NDArray
 
+from .._validation import as_matrix, finite_number, positive_number
 from ..design import ControllerObserver
 from ..exceptions import InfeasibleLMIError
 from ..lmi.solve import solve_problem
-from ..systems import ExosystemDisturbance, PicklableStateSpace, UncertainDelaySystem, as_matrix
+from ..systems import ExosystemDisturbance, PicklableStateSpace, UncertainDelaySystem
 
 __all__ = [
     "HarmonicSteadyState",
@@ -474,8 +475,8 @@ def robust_state_feedback(
     """
     _check_plant(plant)
     rho = _check_weight(control_weight)
-    bound = _positive(bound, "bound")
-    slack = _positive(gamma_slack, "gamma_slack")
+    bound = positive_number(bound, "bound")
+    slack = positive_number(gamma_slack, "gamma_slack")
     options = dict(solver_options or {})
     info: dict[str, Any] = {"name": solver}
     start = time.perf_counter()
@@ -501,7 +502,7 @@ def robust_state_feedback(
         base = max(gamma_min, 1e-6)
         targets = [base * (1 + slack * 10**k) for k in range(_SLACK_RETRIES)]
     else:
-        targets = [_positive(gamma, "gamma")]
+        targets = [positive_number(gamma, "gamma")]
     attempts = []
     certificate = report = None
     for target in targets:
@@ -602,8 +603,8 @@ def delay_frequency_response(
         raise ValueError(f"A_cl must be square; got shape {A_cl.shape}")
     B_d = as_matrix(B_d, "B_d", (N, None))
     Ad = np.zeros((N, N)) if Ad is None else as_matrix(Ad, "Ad", (N, N))
-    omega = _finite(omega, "omega")
-    tau = _finite(tau, "tau")
+    omega = finite_number(omega, "omega")
+    tau = finite_number(tau, "tau")
     if tau < 0:
         raise ValueError(f"tau must be >= 0; got {tau:g}")
     char = 1j * omega * np.eye(N) - A_cl - Ad * np.exp(-1j * omega * tau)
@@ -755,8 +756,8 @@ def harmonic_steady_state(
     _check_plant(plant)
     n, m = plant.B.shape
     K = as_matrix(K, "K", (m, n))
-    omega = _finite(omega, "omega")
-    tau = _finite(tau, "tau")
+    omega = finite_number(omega, "omega")
+    tau = finite_number(tau, "tau")
     if tau < 0:
         raise ValueError(f"tau must be >= 0; got {tau:g}")
     if exo is not None:
@@ -859,9 +860,9 @@ def _certificate_values(plant: UncertainDelaySystem, certificate: Mapping[str, A
         "X": as_matrix(certificate["X"], "certificate['X']", (n, n)),
         "Y": as_matrix(certificate["Y"], "certificate['Y']", (m, n)),
         "P1_bar": as_matrix(certificate["P1_bar"], "certificate['P1_bar']", (n, n)),
-        "gamma": _finite(certificate["gamma"], "certificate['gamma']"),
+        "gamma": finite_number(certificate["gamma"], "certificate['gamma']"),
         "epsilon": (
-            _finite(certificate["epsilon"], "certificate['epsilon']")
+            finite_number(certificate["epsilon"], "certificate['epsilon']")
             if plant.has_uncertainty
             else None
         ),
@@ -879,24 +880,7 @@ def _check_plant(plant: Any) -> None:
 
 
 def _check_weight(value: Any) -> float:
-    rho = _finite(value, "control_weight")
+    rho = finite_number(value, "control_weight")
     if rho < 0:
         raise ValueError(f"control_weight must be >= 0; got {rho:g}")
     return rho
-
-
-def _finite(value: Any, name: str) -> float:
-    try:
-        number = float(value)
-    except (TypeError, ValueError) as exc:
-        raise ValueError(f"{name} must be a real number; got {value!r}") from exc
-    if not math.isfinite(number):
-        raise ValueError(f"{name} must be finite; got {value!r}")
-    return number
-
-
-def _positive(value: Any, name: str) -> float:
-    number = _finite(value, name)
-    if number <= 0:
-        raise ValueError(f"{name} must be positive; got {value!r}")
-    return number

@@ -27,6 +27,7 @@ import control as ct
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from .._validation import as_vector
 from ..dde import solve_dde
 from ..design import ControllerObserver
 from ..profiles import (
@@ -35,8 +36,8 @@ from ..profiles import (
     SmoothRandomDelay,
     SmoothRandomUncertainty,
 )
-from ..simulate import ClosedLoop, closed_loop
-from ..systems import ExosystemDisturbance, UncertainDelaySystem, as_vector
+from ..simulate import ClosedLoop, closed_loop, initial_estimate
+from ..systems import ExosystemDisturbance, UncertainDelaySystem
 
 __all__ = ["MonteCarloResponse", "TraceSample", "monte_carlo", "sample_traces"]
 
@@ -334,18 +335,9 @@ def _without_callables(loop: ClosedLoop) -> ClosedLoop:
 
 
 def _initial_state(loop, exo, design, x0, xi0, dhat0, xi_hat0) -> NDArray:
-    n, m, q = loop.n, loop.m, loop.q
-    x0 = as_vector(x0, "x0", n)
-    xi0 = as_vector(xi0, "xi0", q)
-    if dhat0 is not None and xi_hat0 is not None:
-        raise ValueError("give either dhat0 or xi_hat0, not both")
-    if dhat0 is not None:
-        xi_hat = np.linalg.pinv(exo.V) @ as_vector(dhat0, "dhat0", m)
-    elif xi_hat0 is not None:
-        xi_hat = as_vector(xi_hat0, "xi_hat0", q)
-    else:
-        xi_hat = np.zeros(q)
-    return np.concatenate([x0, xi0, xi_hat + design.L @ x0])
+    x0 = as_vector(x0, "x0", loop.n)
+    xi0 = as_vector(xi0, "xi0", loop.q)
+    return np.concatenate([x0, xi0, initial_estimate(exo, dhat0, xi_hat0) + design.L @ x0])
 
 
 def _run_jobs(jobs: list[_BatchJob], executor: Executor | None, progress: bool):
@@ -380,18 +372,8 @@ def _run_jobs(jobs: list[_BatchJob], executor: Executor | None, progress: bool):
 
 def _response(loop, plant, samples, times, z, success, design) -> MonteCarloResponse:
     n_traces = z.shape[0]
-    outputs = []
-    for b in range(n_traces):
-        s = loop.signals(z[b])
-        outputs.append(np.vstack([s["x"], s["d"], s["d_hat"], s["u"]]))
-    outputs = np.stack(outputs, axis=1)  # (signals, traces, time)
-    m = loop.m
-    labels = (
-        list(plant.state_labels)
-        + [f"d[{j}]" for j in range(m)]
-        + [f"d_hat[{j}]" for j in range(m)]
-        + [f"u[{j}]" for j in range(m)]
-    )
+    # (signals, traces, time)
+    outputs = np.stack([loop.outputs(z[b]) for b in range(n_traces)], axis=1)
     x = outputs[: loop.n]  # (n, traces, time)
     size = np.abs(x).max(axis=0)  # (traces, time)
     peak = size.max(axis=1)
@@ -406,7 +388,7 @@ def _response(loop, plant, samples, times, z, success, design) -> MonteCarloResp
         np.transpose(z, (1, 0, 2)),
         inputs=None,
         issiso=False,
-        output_labels=labels,
+        output_labels=loop.output_labels,
         state_labels=list(loop.state_labels),
         multi_trace=True,
         trace_labels=[f"{s.kind}[{s.index}]" for s in samples],

@@ -45,6 +45,7 @@ from typing import Any
 
 from numpy.typing import ArrayLike
 
+from .._validation import nonnegative_number, positive_number
 from ..design import ControllerObserver, dobc_design
 from ..exceptions import InfeasibleLMIError
 from ..systems import ExosystemDisturbance, UncertainDelaySystem
@@ -113,7 +114,7 @@ def scale_uncertainty(plant: UncertainDelaySystem, s: float) -> UncertainDelaySy
         Scale >= 0.
     """
     _check_plant(plant)
-    s = _nonnegative(s, "s")
+    s = nonnegative_number(s, "s")
     if not plant.Dunc.size:
         raise ValueError("plant has no uncertainty structure (Dunc, E1, E2) to scale")
     return _rebuild(plant, E1=s * plant.E1, E2=s * plant.E2)
@@ -169,8 +170,8 @@ def uncertainty_margin(
         raise ValueError(
             "plant has no uncertainty structure (Dunc, E1, E2), so there is no uncertainty to scale"
         )
-    s_max = _positive(s_max, "s_max")
-    tol = _positive(tol, "tol")
+    s_max = positive_number(s_max, "s_max")
+    tol = positive_number(tol, "tol")
     return _bisect(
         "uncertainty scale",
         lambda s: scale_uncertainty(plant, s),
@@ -219,7 +220,7 @@ def delay_rate_margin(
         (14) is not feasible even at tau_D = 0.
     """
     _check_plant(plant)
-    tol = _positive(tol, "tol")
+    tol = positive_number(tol, "tol")
     if tol >= 1:
         raise ValueError(f"tol must be below 1 (tau_rate lies in [0, 1)); got {tol:g}")
     return _bisect(
@@ -335,27 +336,3 @@ def _rebuild(plant: UncertainDelaySystem, **changes: Any) -> UncertainDelaySyste
 def _check_plant(plant: Any) -> None:
     if not isinstance(plant, UncertainDelaySystem):
         raise ValueError(f"plant must be an UncertainDelaySystem; got {type(plant).__name__}")
-
-
-def _finite(value: Any, name: str) -> float:
-    try:
-        number = float(value)
-    except (TypeError, ValueError) as exc:
-        raise ValueError(f"{name} must be a real number; got {value!r}") from exc
-    if not math.isfinite(number):
-        raise ValueError(f"{name} must be finite; got {value!r}")
-    return number
-
-
-def _positive(value: Any, name: str) -> float:
-    number = _finite(value, name)
-    if number <= 0:
-        raise ValueError(f"{name} must be positive; got {value!r}")
-    return number
-
-
-def _nonnegative(value: Any, name: str) -> float:
-    number = _finite(value, name)
-    if number < 0:
-        raise ValueError(f"{name} must be >= 0; got {value!r}")
-    return number
