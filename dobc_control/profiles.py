@@ -124,13 +124,17 @@ class DiagonalSinusoidUncertainty:
         object.__setattr__(self, "omegas", omegas)
         object.__setattr__(self, "phases", phases)
         object.__setattr__(self, "shape", shape)
+        # Arrays kept beside the tuples: F(t) is called at every stage of the stepper.
+        object.__setattr__(
+            self,
+            "_arrays",
+            (np.array(amplitudes), np.array(omegas), np.array(phases), np.arange(k)),
+        )
 
     def __call__(self, t: float) -> NDArray:
+        amplitudes, omegas, phases, diagonal = self._arrays
         F = np.zeros(self.shape)
-        k = len(self.amplitudes)
-        F[range(k), range(k)] = np.multiply(
-            self.amplitudes, np.sin(np.multiply(self.omegas, t) + self.phases)
-        )
+        F[diagonal, diagonal] = amplitudes * np.sin(omegas * t + phases)
         return F
 
     def __repr__(self) -> str:
