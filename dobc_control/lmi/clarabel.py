@@ -111,6 +111,9 @@ class ConstraintRows:
         Name of the PICOS constraint class.
     shape : tuple of int
         Shape of the constrained PICOS expression (for reshaping duals).
+    triangle : bool
+        Whether only the upper triangle (by columns) of a symmetric matrix
+        (in)equality was passed, its duplicate lower rows being dropped.
     """
 
     start: int
@@ -118,6 +121,7 @@ class ConstraintRows:
     cone: str
     kind: str
     shape: tuple[int, int]
+    triangle: bool = False
 
 
 @dataclass(frozen=True, eq=False)
@@ -256,6 +260,12 @@ class ClarabelResult:
         block = np.array(self.z[rows.start : rows.stop])
         if rows.cone == _PSD:
             return _svec_to_matrix(block, rows.shape[0])
+        if rows.triangle:
+            # One multiplier stood for the pair (i, j), (j, i); split it evenly.
+            n = rows.shape[0]
+            mat = _svec_to_matrix(block, n) / _SQRT2
+            mat[np.diag_indices(n)] *= _SQRT2
+            return mat
         if rows.kind == "AffineConstraint":
             return block.reshape(rows.shape, order="F")
         return block
@@ -361,8 +371,9 @@ def _svec_to_matrix(v: np.ndarray, n: int) -> np.ndarray:
 class _Assembler:
     """Collects the rows of ``A x + s = b`` grouped by cone."""
 
-    def __init__(self, var_offsets: Mapping[Any, int]) -> None:
+    def __init__(self, var_offsets: Mapping[Any, int], n: int) -> None:
         self.var_offsets = var_offsets
+        self.n = n
         self.blocks: dict[str, list] = {g: [] for g in _GROUP_ORDER}
 
     def term(self, expr: AffineExpression) -> tuple[np.ndarray, ...]:
@@ -376,13 +387,14 @@ class _Assembler:
         constraint: Any,
         shape: tuple[int, int],
         cone_dim: int = 0,
+        triangle: bool = False,
     ) -> None:
         """Add a block whose cone member is ``sum(parts) x + const``.
 
         ``parts`` are COO triplets in block-local rows; Clarabel's ``A`` is the
         negated map and ``b`` the constant because ``s = b - A x``.
         """
-        self.blocks[group].append((parts, const, constraint, shape, cone_dim))
+        self.blocks[group].append((parts, const, constraint, shape, cone_dim, triangle))
 
     def build(self, n: int) -> tuple[sp.csc_matrix, np.ndarray, list, dict]:
         rows_all, cols_all, vals_all, b_all, cones = [], [], [], [], []
@@ -390,7 +402,7 @@ class _Assembler:
         offset = 0
         for group in _GROUP_ORDER:
             group_start = offset
-            for parts, const, constraint, shape, cone_dim in self.blocks[group]:
+            for parts, const, constraint, shape, cone_dim, triangle in self.blocks[group]:
                 size = len(const)
                 for rows, cols, vals in parts:
                     rows_all.append(rows + offset)
@@ -399,7 +411,7 @@ class _Assembler:
                 b_all.append(const)
                 if constraint is not None:
                     constraint_rows[constraint] = ConstraintRows(
-                        offset, offset + size, group, type(constraint).__name__, shape
+                        offset, offset + size, group, type(constraint).__name__, shape, triangle
                     )
                 if group == _SOC:
                     cones.append(clarabel.SecondOrderConeT(size))
@@ -440,15 +452,52 @@ def _shift(part: tuple[np.ndarray, ...], row_shift: int = 0, scale: float = 1.0)
 def _add_affine(asm: _Assembler, con: Any) -> None:
     # greater - smaller >= 0 (or == 0); both sides mapped separately so that no
     # PICOS subtraction is needed.
-    greater, smaller = asm.term(con.greater), asm.term(con.smaller)
+    g, sm = asm.term(con.greater), asm.term(con.smaller)
+    rows = np.concatenate([g[0], sm[0]])
+    cols = np.concatenate([g[1], sm[1]])
+    vals = np.concatenate([g[2], -sm[2]])
+    const = g[3] - sm[3]
     group = _ZERO if con.is_equality() else _NONNEG
-    asm.add(
-        group,
-        [greater[:3], _shift(smaller, 0, -1.0)],
-        greater[3] - smaller[3],
-        con,
-        con.lhs.shape,
-    )
+    shape = con.lhs.shape
+    triangle = False
+    if shape[0] == shape[1] > 1 and _is_symmetric_map(rows, cols, vals, const, shape[0], asm.n):
+        # A symmetric matrix (in)equality states every off-diagonal condition
+        # twice; the duplicate rows make the equality block rank deficient and
+        # double the inequality work, so only the upper triangle is kept.
+        rows, cols, vals, const = _upper_triangle_rows(rows, cols, vals, const, shape[0])
+        triangle = True
+    asm.add(group, [(rows, cols, vals)], const, con, shape, triangle=triangle)
+
+
+def _is_symmetric_map(
+    rows: np.ndarray, cols: np.ndarray, vals: np.ndarray, const: np.ndarray, n: int, ncols: int
+) -> bool:
+    """Whether ``vec(E) = M x + c`` satisfies ``E = E'`` identically in ``x``."""
+    k = np.arange(n * n)
+    transpose = (k % n) * n + k // n
+    # Constant as an extra column so one comparison covers the whole map.
+    r = np.concatenate([rows, k])
+    c = np.concatenate([cols, np.full(n * n, ncols)])
+    v = np.concatenate([vals, const])
+    M = sp.csr_matrix((v, (r, c)), shape=(n * n, ncols + 1))
+    diff = M - M[transpose]
+    if diff.nnz == 0:
+        return True
+    scale = max(1.0, float(np.abs(M.data).max(initial=0.0)))
+    return float(np.abs(diff.data).max()) <= 1e-12 * scale
+
+
+def _upper_triangle_rows(
+    rows: np.ndarray, cols: np.ndarray, vals: np.ndarray, const: np.ndarray, n: int
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Keep the rows ``(i, j)``, ``i <= j``, renumbered upper triangle by columns."""
+    index, _ = _svec_layout(n)
+    k = np.arange(n * n)
+    upper = (k % n) <= (k // n)
+    keep = upper[rows]
+    new_const = np.empty(n * (n + 1) // 2)
+    new_const[index[upper]] = const[upper]
+    return index[rows[keep]], cols[keep], vals[keep], new_const
 
 
 def _add_absolute(asm: _Assembler, con: Any) -> None:
@@ -583,7 +632,7 @@ def problem_to_clarabel(problem: picos.Problem) -> ClarabelData:
     np.add.at(q, cols, vals)
     q *= sign
 
-    asm = _Assembler(var_offsets)
+    asm = _Assembler(var_offsets, n)
     for con in problem.constraints.values():
         translator = _TRANSLATORS.get(type(con))
         if translator is None:
