@@ -581,6 +581,14 @@ def test_symmetric_matrix_constraints_keep_one_triangle() -> None:
     assert res.dual(ineq).shape == (4, 4)
     np.testing.assert_allclose(res.dual(ineq), 0.0, atol=1e-7)  # inactive
 
+    # min -sum(X) s.t. X <= S: stationarity gives y_ii = 1 and y_ij + y_ji = 2.
+    prob = picos.Problem()
+    prob.minimize = -picos.sum(X)
+    ineq = prob.add_constraint(X <= S)
+    res = solve_with_clarabel(prob)
+    np.testing.assert_allclose(X.np, S, atol=1e-7)
+    np.testing.assert_allclose(res.dual(ineq), np.ones((4, 4)), atol=1e-7)
+
 
 def test_affine_duals_match_lagrange_multipliers() -> None:
     # min x0 + 2 x1 s.t. x >= [1, 3] (elementwise): multipliers are c itself.

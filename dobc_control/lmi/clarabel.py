@@ -244,10 +244,13 @@ class ClarabelResult:
         Returns
         -------
         numpy.ndarray
-            For affine constraints the multipliers in the constraint's shape;
-            for LMIs the symmetric dual matrix (``svec`` scaling undone); for
-            second-order cones the cone vector.  Rotated and squared-norm cones
-            are returned in the standard-cone coordinates used for Clarabel.
+            For affine constraints the multipliers in the constraint's shape
+            (for a symmetric matrix constraint, passed as one triangle, the
+            multiplier of each off-diagonal pair is split evenly between
+            ``(i, j)`` and ``(j, i)``); for LMIs the symmetric dual matrix
+            (``svec`` scaling undone); for second-order cones the cone vector.
+            Rotated and squared-norm cones are returned in the standard-cone
+            coordinates used for Clarabel.
             The sign convention is Clarabel's: the dual lies in the dual cone of
             the constraint (nonnegative for inequalities, PSD for LMIs).
 
@@ -323,7 +326,7 @@ def _linear_map(
         col_map = np.concatenate(
             [np.arange(var_offsets[v], var_offsets[v] + v.dim, dtype=np.int64) for v in variables]
         )
-        cols = np.repeat(col_map, np.diff(colptr))
+        cols = np.repeat(col_map, colptr[1:] - colptr[:-1])
     else:
         cols = np.empty(0, dtype=np.int64)
     return rows, cols, vals, _np(cst, np.float64)
