@@ -148,3 +148,80 @@ def test_missing_spec_file(tmp_path, capsys):
     _one_line_error(capsys, "cannot read")
     with pytest.raises(SpecError, match="cannot read"):
         load_spec(tmp_path / "nope.toml")
+
+
+def test_spec_forms_of_exosystem_delay_and_uncertainty():
+    """Every closed form of the spec maps onto the Python object it names."""
+    from dobc_control.spec import parse_spec
+
+    def document(exo, sim=None):
+        doc = {
+            "plant": {
+                "A": [[-1.0, 0.0], [0.0, -2.0]],
+                "B": [[1.0], [1.0]],
+                "Dunc": [[1.0, 0.0], [0.0, 1.0]],
+                "E1": [[0.1, 0.0], [0.0, 0.1]],
+                "tau_max": 1.0,
+                "tau_rate": 0.5,
+                "states": ["p", "v"],
+            },
+            "exosystem": exo,
+        }
+        if sim is not None:
+            doc["simulation"] = {"x0": [0.1, 0.0], "xi0": [0.1, 0.0], **sim}
+        return doc
+
+    harmonic = parse_spec(document({"kind": "harmonic", "omega": 2.0}))
+    np.testing.assert_array_equal(harmonic.exo.W, [[0, 2], [-2, 0]])
+    assert harmonic.plant.state_labels == ["p", "v"]
+    several = parse_spec(document({"kind": "harmonics", "omegas": [1.0, 3.0], "constant": True}))
+    assert several.exo.nstates == 5
+    sim = parse_spec(
+        document(
+            {"kind": "harmonic", "omega": 2.0},
+            {
+                "T": 3.0,
+                "rtol": 1e-7,
+                "delay": {"kind": "constant", "value": 0.4},
+                "uncertainty": {"kind": "constant", "F": [[0.5, 0.0], [0.0, -0.5]]},
+            },
+        )
+    )
+    assert sim.plant.delay(2.0) == 0.4 and sim.simulation["rtol"] == 1e-7
+    np.testing.assert_array_equal(sim.plant.F(1.0), [[0.5, 0.0], [0.0, -0.5]])
+    zero = parse_spec(
+        document({"kind": "constant"}, {"uncertainty": {"kind": "zero"}, "xi0": [0.1]})
+    )
+    assert zero.plant.F is None
+
+
+@pytest.mark.parametrize(
+    ("extra", "pattern"),
+    [
+        ({"delay": {"kind": "sinusoid", "mean": 0.5, "amplitude": 0.6}}, "mean - |amplitude|"),
+        ({"delay": {"kind": "constant"}}, "missing field simulation.delay.value"),
+        ({"uncertainty": {"kind": "constant", "F": [[2.0]]}}, "spectral norm"),
+        ({"uncertainty": {"kind": "diagonal"}}, "missing field simulation.uncertainty.amplitudes"),
+        ({"uncertainty": "big"}, "must be a table with a kind"),
+        ({"rtol": -1.0}, "simulation.rtol must be positive"),
+        ({"T": -2.0}, "simulation.T must be positive"),
+        ({"d0": [0.0]}, "give simulation.xi0 or simulation.d0, not both"),
+    ],
+)
+def test_spec_simulation_errors_name_the_field(extra, pattern):
+    from dobc_control.spec import parse_spec
+
+    doc = {
+        "plant": {
+            "A": [[-1.0]],
+            "B": [[1.0]],
+            "Dunc": [[1.0]],
+            "E1": [[0.1]],
+            "tau_max": 1.0,
+            "tau_rate": 0.5,
+        },
+        "exosystem": {"kind": "constant"},
+        "simulation": {"x0": [0.0], "xi0": [0.1], **extra},
+    }
+    with pytest.raises(SpecError, match=pattern):
+        parse_spec(doc)
