@@ -369,6 +369,12 @@ class ExosystemDisturbance(PicklableStateSpace):
         exos = _exosystem_list(exosystems)
         return cls(_block_diag([e.W for e in exos]), _block_diag([e.V for e in exos]), **kwargs)
 
+    def __str__(self) -> str:
+        header = super().__str__().split("\n\nA = ")[0]
+        W = "\n    ".join(str(self.W).splitlines())
+        V = "\n    ".join(str(self.V).splitlines())
+        return f"{header}\n\nxi' = W xi, d = V xi (6)\n\nW = {W}\n\nV = {V}"
+
     def __repr__(self) -> str:
         return (
             f"<ExosystemDisturbance {self.name}: states={self.nstates}, "

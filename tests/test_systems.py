@@ -105,6 +105,7 @@ def test_plant_pickles_copies_and_prints():
     text = str(plant)
     assert "tau_max = 1" in text and "E1 =" in text and "0.5 + 0.5 sin(1 t)" in text
     assert "tau_rate=0.5" in repr(plant)
+    assert "W = " in str(fighter.exosystem()) and "V = " in str(fighter.exosystem())
 
 
 def test_constant_exosystem_with_one_output():
