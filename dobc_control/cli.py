@@ -177,8 +177,6 @@ def _simulate_case(plant, exo, design, simulation, out, step, units) -> dict[str
 
     kwargs = dict(simulation)
     T = kwargs.pop("T", 20.0)
-    if "d0" in kwargs:
-        kwargs["xi0"] = exo.state_from_output(kwargs.pop("d0"))
     step("simulating the closed loop")
     start = time.perf_counter()
     resp = simulate(plant, exo, design, T, **kwargs)
@@ -190,8 +188,11 @@ def _simulate_case(plant, exo, design, simulation, out, step, units) -> dict[str
     for j in range(plant.ninputs):
         figures[f"fig{j + 2}_d{j + 1}_estimate.png"] = plot_disturbance_estimate(resp, j)
     figures["compensation_comparison.png"] = plot_compensation(resp, plain, units=units)
+    import matplotlib.pyplot as plt
+
     for name, fig in figures.items():
         fig.savefig(out / name, dpi=120)
+        plt.close(fig)
     m = plant.ninputs
     d = np.asarray(resp.outputs)[plant.nstates : plant.nstates + m]
     d_hat = np.asarray(resp.outputs)[plant.nstates + m : plant.nstates + 2 * m]

@@ -1,7 +1,7 @@
 """Figures of a closed-loop response: the paper's Figs. 1-3 and a with/without-compensation view.
 
 Each function takes :class:`control.TimeResponseData` from :func:`~dobc_control.simulate` and
-returns a matplotlib Figure; nothing is shown or saved here.
+returns a pyplot Figure (so notebooks show it and ``plt.close`` frees it); nothing is saved here.
 """
 
 from __future__ import annotations
@@ -9,6 +9,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 import control as ct
+import matplotlib.pyplot as plt
 import numpy as np
 from matplotlib.figure import Figure
 
@@ -31,7 +32,7 @@ def plot_states(
     """The plant's states against time, one line each, as in the paper's Fig. 1."""
     labels = list(states) if states is not None else _state_labels(resp)
     units = list(units) if units is not None else [""] * len(labels)
-    fig = Figure(figsize=_SIZE, layout="constrained")
+    fig = plt.figure(figsize=_SIZE, layout="constrained")
     ax = fig.add_subplot()
     for label, unit in zip(labels, units, strict=True):
         ax.plot(resp.time, _series(resp, label), label=f"{label} [{unit}]" if unit else label)
@@ -47,7 +48,7 @@ def plot_disturbance_estimate(
     resp: ct.TimeResponseData, channel: int = 0, *, unit: str = "", title: str | None = None
 ) -> Figure:
     """The disturbance d_j and its estimate d_hat_j, as in the paper's Figs. 2 and 3."""
-    fig = Figure(figsize=_SIZE, layout="constrained")
+    fig = plt.figure(figsize=_SIZE, layout="constrained")
     ax = fig.add_subplot()
     ax.plot(resp.time, _series(resp, f"d[{channel}]"), label=f"d{channel + 1}")
     ax.plot(resp.time, _series(resp, f"d_hat[{channel}]"), "--", label=f"d_hat{channel + 1}")
@@ -68,7 +69,7 @@ def plot_compensation(
     """Each state with u = K x - d_hat (DOBC) and with u = K x (no compensation), stacked."""
     labels = _state_labels(with_compensation)
     units = list(units) if units is not None else [""] * len(labels)
-    fig = Figure(figsize=(7.0, 2.2 * len(labels)), layout="constrained")
+    fig = plt.figure(figsize=(7.0, 2.2 * len(labels)), layout="constrained")
     axes = fig.subplots(len(labels), 1, sharex=True, squeeze=False)[:, 0]
     for ax, label, unit in zip(axes, labels, units, strict=True):
         ax.plot(

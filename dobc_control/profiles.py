@@ -27,8 +27,9 @@ __all__ = [
 class SinusoidalDelay:
     r"""tau(t) = mean + amplitude sin(omega t + phase).
 
-    It meets (2) with :math:`\tau_M \ge` mean + |amplitude| and :math:`\tau_D \ge`
-    |amplitude| omega. The paper's example uses mean = amplitude = 0.5, omega = 1.
+    It meets (2) with :math:`\tau_M \ge \mathrm{mean} + |\mathrm{amplitude}|` and
+    :math:`\tau_D \ge |\mathrm{amplitude}|\,\omega`. The paper's example uses
+    mean = amplitude = 0.5, omega = 1.
     """
 
     mean: float
@@ -48,7 +49,7 @@ class SinusoidalDelay:
 
     @property
     def max_rate(self) -> float:
-        """The largest rate |amplitude| omega."""
+        """The largest rate, ``abs(amplitude) * omega``."""
         return abs(self.amplitude * self.omega)
 
     def __call__(self, t: float) -> float:
@@ -84,10 +85,10 @@ class ConstantUncertainty:
 
 @dataclass(frozen=True)
 class DiagonalSinusoidUncertainty:
-    """F(t) with diagonal entries amplitude_i sin(omega_i t + phase_i), of shape (p, r).
+    r"""F(t) with diagonal entries amplitude_i sin(omega_i t + phase_i), of shape (p, r).
 
     The paper's F(t) = diag(sin t / 2, cos t / 2, sin t / 2) is amplitudes 0.5, omegas 1 and
-    phases (0, pi/2, 0). Its spectral norm is max |amplitude_i|, so (4) needs that to be <= 1.
+    phases (0, pi/2, 0). Its spectral norm is :math:`\max_i |a_i|`, so (4) needs that to be <= 1.
     """
 
     amplitudes: tuple[float, ...]

@@ -31,7 +31,7 @@ Format (every table but ``[plant]`` and ``[exosystem]`` is optional)::
     [simulation]
     T = 20.0
     x0 = [0.1, 0.0]
-    xi0 = [0.1, 0.0]               # or d0 = [...] (lifted by least norm)
+    xi0 = [0.1, 0.0]               # or d0 = [...] (lifted to xi0 = pinv(V) d0)
     dhat0 = [0.0]                  # or xi_hat0 = [...]
     rtol = 1e-6
     delay = { kind = "sinusoid", mean = 0.5, amplitude = 0.5, omega = 1.0 }   # or "constant", value
@@ -71,6 +71,7 @@ class Spec:
     exo: ExosystemDisturbance
     design: dict[str, Any] = field(default_factory=dict)
     simulation: dict[str, Any] | None = None
+    """Keywords of :func:`~dobc_control.simulate` (``T``, ``x0``, ``xi0``, ...), or None."""
 
 
 _PLANT_KEYS = {
@@ -126,6 +127,10 @@ def parse_spec(document: dict[str, Any]) -> Spec:
     _known(design_table, _DESIGN_KEYS, "design")
     design = _design_kwargs(design_table)
     simulation = None if sim_table is None else _simulation_kwargs(sim_table)
+    if simulation is not None and "d0" in simulation:
+        # simulate() takes the exosystem's state: lift d0 by least norm, as for dhat0.
+        d0 = simulation.pop("d0")
+        simulation["xi0"] = _build("simulation", lambda: exo.state_from_output(d0))
     return Spec(plant=plant, exo=exo, design=design, simulation=simulation)
 
 

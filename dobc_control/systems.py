@@ -295,6 +295,27 @@ class ExosystemDisturbance(PicklableStateSpace):
         times = np.atleast_1d(np.asarray(t, dtype=float))
         return np.column_stack([self.V @ expm(self.W * ti) @ xi0 for ti in times])
 
+    def harmonic_phasor(self, xi0: ArrayLike, omega: float) -> NDArray:
+        r"""The phasor of the part of d(t) at frequency `omega`, from the initial state `xi0`.
+
+        With :math:`W = S \Lambda S^{-1}` and :math:`c = S^{-1} \xi_0`, the modes with
+        :math:`\lambda_k = j\omega` give :math:`d_\omega(t) = \mathrm{Re}(\hat d e^{j\omega t})`
+        with :math:`\hat d = 2 \sum_k V s_k c_k` (for omega = 0, the constant part, without the
+        factor 2). This is the input of :func:`~dobc_control.harmonic_steady_state`.
+        """
+        xi0 = as_vector(xi0, "xi0", self.nstates)
+        omega = finite_number(omega, "omega")
+        if omega < 0:
+            raise ValueError(f"omega must be >= 0 (a frequency in rad/s); got {omega:g}")
+        values, vectors = np.linalg.eig(self.W)
+        if np.linalg.cond(vectors) > 1e10:
+            raise ValueError("harmonic_phasor needs a diagonalisable W (no Jordan blocks)")
+        coefficients = np.linalg.solve(vectors, xi0.astype(complex))
+        scale = max(1.0, abs(omega))
+        modes = np.abs(values - 1j * omega) < 1e-9 * scale
+        phasor = self.V @ (vectors[:, modes] @ coefficients[modes])
+        return phasor if omega == 0 else 2 * phasor
+
     def state_from_output(self, d0: ArrayLike) -> NDArray:
         r"""The least-norm exosystem state with :math:`V \xi = d_0`, i.e. :math:`V^+ d_0`."""
         d0 = as_vector(d0, "d0", self.noutputs)

@@ -5,11 +5,9 @@ intersphinx, and the gallery examples are small enough to run on every build.
 """
 
 import os
-import sys
 from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
-sys.path.insert(0, str(HERE / "_ext"))
 # The figures of the gallery are drawn without a display.
 os.environ.setdefault("MPLBACKEND", "Agg")
 for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
@@ -19,7 +17,7 @@ import dobc_control
 
 project = "dobc_control"
 author = "dobc_control developers"
-copyright = "2024, dobc_control developers"
+copyright = "2026, dobc_control developers"
 version = release = dobc_control.__version__
 
 extensions = [
@@ -28,7 +26,6 @@ extensions = [
     "sphinx.ext.viewcode",
     "numpydoc",
     "sphinx_gallery.gen_gallery",
-    "dobc_docs",
 ]
 
 exclude_patterns = ["_build", "**.ipynb_checkpoints", "auto_examples/*.ipynb"]
@@ -44,16 +41,12 @@ numpydoc_show_inherited_class_members = False
 numpydoc_class_members_toctree = False
 numpydoc_xref_param_type = False
 
-# Some docstrings write |x_i| for an absolute value outside math; reST would read a substitution.
-_ABSOLUTE_VALUES = ("x", "x_i", "x_i(t)", "amplitude", "amplitude_i")
-rst_prolog = "\n".join(f".. |{name}| replace:: \\|{name}\\|" for name in _ABSOLUTE_VALUES)
-
 # -- sphinx-gallery ----------------------------------------------------------------------------
 sphinx_gallery_conf = {
     "examples_dirs": str(HERE.parent / "examples" / "gallery"),
     "gallery_dirs": "auto_examples",
     "filename_pattern": "/plot_",
-    "image_scrapers": ("matplotlib", "figure_scraper.scrape_figures"),
+    "image_scrapers": ("matplotlib",),
     "backreferences_dir": None,
     "download_all_examples": False,
     "remove_config_comments": True,

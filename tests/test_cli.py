@@ -81,7 +81,7 @@ def test_fighter_toml_is_the_papers_example():
         assert spec.plant.delay(t) == pytest.approx(plant.delay(t))
         np.testing.assert_allclose(spec.plant.F(t), plant.F(t), atol=1e-15)
     assert spec.simulation["T"] == 20.0
-    np.testing.assert_allclose(spec.exo.state_from_output(spec.simulation["d0"]), fighter.XI0)
+    np.testing.assert_allclose(spec.simulation["xi0"], fighter.XI0)
 
 
 def test_design_command_on_the_shipped_spec(tmp_path, capsys):
@@ -225,3 +225,12 @@ def test_spec_simulation_errors_name_the_field(extra, pattern):
     }
     with pytest.raises(SpecError, match=pattern):
         parse_spec(doc)
+
+
+def test_spec_feeds_design_and_simulate_directly():
+    import dobc_control as dc
+
+    spec = load_spec(FIGHTER_TOML)
+    design = dc.dobc_design(spec.plant, spec.exo, **spec.design)
+    resp = dc.simulate(spec.plant, spec.exo, design, **{**spec.simulation, "T": 2.0})
+    assert resp.success and resp.time[-1] == 2.0

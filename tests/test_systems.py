@@ -177,3 +177,20 @@ def test_state_from_output_is_least_norm():
     exo = fighter.exosystem()
     np.testing.assert_allclose(exo.state_from_output(fighter.D0), [-0.12, -0.13, 0.0])
     np.testing.assert_allclose(fighter.XI_HAT0, [-0.1, -0.1, 0.0])
+
+
+def test_harmonic_phasor_of_a_known_oscillation():
+    # xi0 = (a, b) gives d = a cos(w t) + b sin(w t) = Re((a - j b) e^{j w t}).
+    exo = dc.ExosystemDisturbance.combine(
+        dc.ExosystemDisturbance.harmonic(1.5), dc.ExosystemDisturbance.constant()
+    )
+    xi0 = [0.3, 0.4, 0.2]
+    np.testing.assert_allclose(exo.harmonic_phasor(xi0, 1.5), [0.3 - 0.4j], atol=1e-12)
+    np.testing.assert_allclose(exo.harmonic_phasor(xi0, 0.0), [0.2], atol=1e-12)
+    np.testing.assert_allclose(exo.harmonic_phasor(xi0, 2.0), [0.0], atol=1e-12)
+    t = np.linspace(0, 4, 9)
+    d = exo.disturbance(t, xi0)[0]
+    rebuilt = np.real(exo.harmonic_phasor(xi0, 1.5)[0] * np.exp(1.5j * t)) + 0.2
+    np.testing.assert_allclose(d, rebuilt, atol=1e-12)
+    with pytest.raises(ValueError, match="omega must be >= 0"):
+        exo.harmonic_phasor(xi0, -1.0)

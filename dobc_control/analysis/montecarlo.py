@@ -100,7 +100,7 @@ def _delay(plant: UncertainDelaySystem, kind: str, seed: int) -> SinusoidalDelay
 
 
 class MonteCarloResponse(ct.TimeResponseData):
-    """A multi-trace :class:`control.TimeResponseData` with per-trace summaries.
+    r"""A multi-trace :class:`control.TimeResponseData` with per-trace summaries.
 
     ``outputs`` has shape (signals, traces, time) with the signals of
     :func:`~dobc_control.simulate`; ``states`` (closed-loop states, traces, time).
@@ -110,9 +110,10 @@ class MonteCarloResponse(ct.TimeResponseData):
     samples : list of TraceSample
         Each trace's kind, seed, F(t) and tau(t).
     summary : dict of ndarray
-        Per trace: ``peak`` (max over t of max_i |x_i(t)|), ``settling_time`` (the last time
-        max_i |x_i| exceeds 2% of the peak), ``steady_state_error`` (max |x_i| over the last
-        5 s), ``success`` (the stepper's verdict for the trace's batch).
+        Per trace: ``peak`` (:math:`\max_t \max_i |x_i(t)|`), ``settling_time`` (the last time
+        :math:`\max_i |x_i|` exceeds 2% of the peak), ``steady_state_error``
+        (:math:`\max_i |x_i|` over the last 5 s), ``success`` (the stepper's verdict for the
+        trace's batch).
     """
 
     samples: list[TraceSample]

@@ -23,19 +23,19 @@ Two complementary tools are implemented:
 
 References
 ----------
-.. [BMV05] D. Breda, S. Maset and R. Vermiglio, "Pseudospectral differencing methods
-   for characteristic roots of delay differential equations", SIAM J. Sci. Comput.
-   27(2):482-495, 2005.
-.. [BMV15] D. Breda, S. Maset and R. Vermiglio, *Stability of Linear Delay Differential
-   Equations: A Numerical Approach with MATLAB*, Springer, 2015.
-.. [CGN95] J. Chen, G. Gu and C. N. Nett, "A new method for computing delay margins for
-   stability of linear delay systems", Systems & Control Letters 26(2):107-117, 1995.
-.. [Ruhe73] A. Ruhe, "Algorithms for the nonlinear eigenvalue problem", SIAM J. Numer.
-   Anal. 10(4):674-689, 1973.
-.. [CvdD86] K. L. Cooke and P. van den Driessche, "On zeroes of some transcendental
-   equations", Funkcialaj Ekvacioj 29:77-90, 1986.
-.. [Tis00] F. Tisseur, "Backward error and condition of polynomial eigenvalue
-   problems", Linear Algebra Appl. 309:339-361, 2000.
+- D. Breda, S. Maset and R. Vermiglio, "Pseudospectral differencing methods
+  for characteristic roots of delay differential equations", SIAM J. Sci. Comput.
+  27(2):482-495, 2005.
+- D. Breda, S. Maset and R. Vermiglio, *Stability of Linear Delay Differential
+  Equations: A Numerical Approach with MATLAB*, Springer, 2015.
+- J. Chen, G. Gu and C. N. Nett, "A new method for computing delay margins for
+  stability of linear delay systems", Systems & Control Letters 26(2):107-117, 1995.
+- A. Ruhe, "Algorithms for the nonlinear eigenvalue problem", SIAM J. Numer.
+  Anal. 10(4):674-689, 1973.
+- K. L. Cooke and P. van den Driessche, "On zeroes of some transcendental
+  equations", Funkcialaj Ekvacioj 29:77-90, 1986.
+- F. Tisseur, "Backward error and condition of polynomial eigenvalue
+  problems", Linear Algebra Appl. 309:339-361, 2000.
 """
 
 from __future__ import annotations
@@ -344,10 +344,10 @@ def rightmost_roots(
 
     The roots are the zeros of ``det(s I - A - Ad exp(-s tau))``.  They are computed as
     eigenvalues of a Chebyshev collocation (pseudospectral) discretisation of the
-    infinitesimal generator of the DDE on ``[-tau, 0]`` [BMV05]_, a matrix of size
-    ``n (N + 1)``, and each of the rightmost eigenvalues is then polished by Newton's
-    method on the characteristic equation (successive linear problems [Ruhe73]_).  Only
-    polished roots with normwise backward error below 1e-10 [Tis00]_ are kept.
+    infinitesimal generator of the DDE on ``[-tau, 0]`` (Breda, Maset and Vermiglio 2005), a
+    matrix of size ``n (N + 1)``, and each of the rightmost eigenvalues is then polished by Newton's
+    method on the characteristic equation (successive linear problems, Ruhe 1973).  Only
+    polished roots with normwise backward error below 1e-10 (Tisseur 2000) are kept.
 
     Parameters
     ----------
@@ -774,7 +774,7 @@ def delay_margin(A: ArrayLike, Ad: ArrayLike, *, tau_max: float | None = None) -
     The imaginary-axis roots ``s = j omega`` for all delays at once are the solutions of
     ``det(j omega I - A - Ad z) = 0`` with ``|z| = 1``.  They are found from the
     unit-modulus eigenvalues ``z`` of a quadratic eigenvalue problem of size ``n^2``
-    built from Kronecker sums (Chen, Gu and Nett [CGN95]_), polished to full accuracy,
+    built from Kronecker sums (Chen, Gu and Nett 1995), polished to full accuracy,
     and each gives the delays ``tau = (theta + 2 pi m) / omega`` with ``z = e^{-j theta}``.
 
     Parameters
@@ -841,9 +841,9 @@ def stable_delay_intervals(
     once as in :func:`delay_margin`; each is given its direction, the sign of
     ``Re ds/dtau`` from implicit differentiation of the characteristic equation (for a
     given frequency it is the same at every crossing delay, Cooke and van den Driessche
-    [CvdD86]_), and the unstable roots are counted from those of ``A + Ad`` at
-    ``tau = 0``.  Stability may switch several times, and a system unstable at ``tau = 0``
-    may become stable for larger delays.  Every piece between consecutive crossing delays
+    1986), and the unstable roots are counted from those of ``A + Ad`` at ``tau = 0``.
+    Stability may switch several times, and a system unstable at ``tau = 0`` may become
+    stable for larger delays.  Every piece between consecutive crossing delays
     with at most two unstable roots by the count (a missed crossing pair would be off by
     two) is cross-checked at its mid-point with :func:`spectral_abscissa`.
 
