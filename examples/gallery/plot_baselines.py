@@ -35,10 +35,7 @@ designs = {
 # %%
 # The disturbance as a phasor: d(t) = Re(d_hat exp(j omega t)), from the exosystem's initial
 # state (its third, decaying mode is not seen through V).
-eigenvalues, vectors = np.linalg.eig(exo.W)
-k = int(np.argmin(np.abs(eigenvalues - 1j * omega)))
-coefficients = np.linalg.solve(vectors, fighter.XI0.astype(complex))
-d_hat = 2 * coefficients[k] * (exo.V @ vectors[:, k])
+d_hat = exo.harmonic_phasor(fighter.XI0, omega)
 t_check = np.linspace(0, 5, 6)
 assert np.allclose(
     exo.disturbance(t_check, fighter.XI0), np.real(np.outer(d_hat, np.exp(1j * omega * t_check)))
