@@ -30,7 +30,7 @@ from dobc_control.examples import fighter
 from dobc_control.simulate import closed_loop
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
-from reference_dde import delay_breakpoints, paper_closed_loop, rk4_method_of_steps  # noqa: E402
+from reference_dde import delay_breakpoints, paper_closed_loop, rk4_method_of_steps
 
 T = 20.0
 T_EVAL = np.linspace(0.0, T, 2001)

@@ -176,6 +176,22 @@ class UncertainDelaySystem(PicklableStateSpace):
         DF = self.Dunc @ np.asarray(self.F(t), dtype=float)
         return DF @ self.E1, DF @ self.E2
 
+    def replace(self, **changes: Any) -> UncertainDelaySystem:
+        """A copy with some keyword arguments changed, as :func:`dataclasses.replace` does.
+
+        For example ``plant.replace(tau=0.3, F=None)`` or ``plant.replace(E1=2 * plant.E1)``;
+        the matrices A, B, C, D and the signal names are kept. The copy is validated anew.
+        """
+        (A, B, C, D), kwargs = self._rebuild_arguments()
+        unknown = sorted(set(changes) - set(kwargs))
+        if unknown:
+            raise ValueError(
+                f"replace() got unknown argument {unknown[0]!r}; expected one of "
+                f"{', '.join(sorted(kwargs))}"
+            )
+        kwargs.update(changes)
+        return type(self)(A, B, C, D, **kwargs)
+
     def _extra_state(self) -> dict[str, Any]:
         return {
             "Ad": self.Ad,

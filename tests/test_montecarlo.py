@@ -32,18 +32,7 @@ def test_draws_meet_the_bounds_2_and_4(models):
     plant = models[0]
     for sample in sample_traces(plant, 12, seed=1):
         # The plant's own validation checks (2) and (4) on a sample of [0, 20].
-        dc.UncertainDelaySystem(
-            plant.A,
-            plant.B,
-            Ad=plant.Ad,
-            Dunc=plant.Dunc,
-            E1=plant.E1,
-            E2=plant.E2,
-            tau_max=plant.tau_max,
-            tau_rate=plant.tau_rate,
-            tau=sample.tau,
-            F=sample.F,
-        )
+        plant.replace(tau=sample.tau, F=sample.F)
         norms = [np.linalg.norm(sample.F(t), 2) for t in np.linspace(0, 20, 401)]
         if sample.kind == "extreme":
             np.testing.assert_allclose(norms, 1.0, atol=1e-12)  # on the boundary of (4)

@@ -30,7 +30,13 @@ def reference():
     return t_eval, z
 
 
-def test_paper_loop_matches_the_reference_at_default_tolerances(models, printed, reference):
+@pytest.mark.parametrize(
+    ("rtol", "atol", "error"),
+    [(1e-6, 1e-9, 1e-5), (1e-9, 1e-12, 1e-7)],
+    ids=["defaults", "tight"],
+)
+def test_paper_loop_matches_the_reference(models, printed, reference, rtol, atol, error):
+    """The defaults must give the paper's loop to about 1e-5 or better."""
     t_eval, z_ref = reference
     resp = dc.simulate(
         *models,
@@ -40,25 +46,11 @@ def test_paper_loop_matches_the_reference_at_default_tolerances(models, printed,
         xi0=fighter.XI0,
         xi_hat0=fighter.XI_HAT0,
         t_eval=t_eval,
+        rtol=rtol,
+        atol=atol,
     )
     assert resp.success
-    assert np.abs(resp.states - z_ref).max() < 1e-5
-
-
-def test_paper_loop_matches_the_reference_tightly(models, printed, reference):
-    t_eval, z_ref = reference
-    resp = dc.simulate(
-        *models,
-        printed,
-        10.0,
-        x0=fighter.X0,
-        xi0=fighter.XI0,
-        xi_hat0=fighter.XI_HAT0,
-        t_eval=t_eval,
-        rtol=1e-9,
-        atol=1e-12,
-    )
-    assert np.abs(resp.states - z_ref).max() < 1e-7
+    assert np.abs(resp.states - z_ref).max() < error
 
 
 def test_response_is_python_control_data(models, printed):

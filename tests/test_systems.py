@@ -194,3 +194,17 @@ def test_harmonic_phasor_of_a_known_oscillation():
     np.testing.assert_allclose(d, rebuilt, atol=1e-12)
     with pytest.raises(ValueError, match="omega must be >= 0"):
         exo.harmonic_phasor(xi0, -1.0)
+
+
+def test_replace_keeps_the_rest_and_validates_anew():
+    plant = fighter.plant()
+    changed = plant.replace(tau=0.3, F=None, E1=2 * fighter.E1)
+    assert type(changed) is dc.UncertainDelaySystem and changed.delay(5.0) == 0.3
+    assert changed.F is None and changed.state_labels == plant.state_labels
+    np.testing.assert_array_equal(changed.E1, 2 * fighter.E1)
+    np.testing.assert_array_equal(changed.E2, plant.E2)
+    np.testing.assert_array_equal(plant.E1, fighter.E1)  # the original is untouched
+    with pytest.raises(ValueError, match="tau_rate must satisfy"):
+        plant.replace(tau_rate=1.5)
+    with pytest.raises(ValueError, match="unknown argument 'colour'"):
+        plant.replace(colour="red")

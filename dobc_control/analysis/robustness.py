@@ -311,26 +311,7 @@ def _bisect(
 def _rebuild(plant: UncertainDelaySystem, **changes: Any) -> UncertainDelaySystem:
     """A copy of the plant's LMI data with some fields changed; tau and F are left out on purpose
     (a callable tau(t) could violate a smaller tau_rate, and neither enters (14))."""
-    fields = {
-        "Ad": plant.Ad,
-        "Dunc": plant.Dunc if plant.Dunc.size else None,
-        "E1": plant.E1 if plant.Dunc.size else None,
-        "E2": plant.E2 if plant.Dunc.size else None,
-        "tau_max": plant.tau_max,
-        "tau_rate": plant.tau_rate,
-    }
-    fields.update(changes)
-    return UncertainDelaySystem(
-        plant.A,
-        plant.B,
-        plant.C,
-        plant.D,
-        name=plant.name,
-        inputs=list(plant.input_labels),
-        outputs=list(plant.output_labels),
-        states=list(plant.state_labels),
-        **fields,
-    )
+    return plant.replace(tau=None, F=None, **changes)
 
 
 def _check_plant(plant: Any) -> None:
