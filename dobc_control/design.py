@@ -350,28 +350,26 @@ class _Solved:
         t = self.info.get("t")
         return math.inf if t is None or not math.isfinite(t) else t
 
+    def refusal(self, reason: str) -> InfeasibleLMIError:
+        """The error that reports this solve as no certificate, with its status, t and alpha."""
+        return InfeasibleLMIError(
+            reason, status=self.info.get("status", ""), t=self.info.get("t"), alpha=self.alpha
+        )
+
     def verified(self) -> CertificateReport:
         """The numpy check of the certificate; raises unless it certifies (14)."""
-        status, t = self.info.get("status", ""), self.info.get("t")
+        t = self.info.get("t")
         if self.certificate is None:
-            raise InfeasibleLMIError(
-                "the solver returned no solution of (14)", status=status, t=t, alpha=self.alpha
-            )
+            raise self.refusal("the solver returned no solution of (14)")
         if not t < 0:
-            raise InfeasibleLMIError(
-                "LMI (14) is infeasible: the best level t of M <= t I is not negative",
-                status=status,
-                t=t,
-                alpha=self.alpha,
+            raise self.refusal(
+                "LMI (14) is infeasible: the best level t of M <= t I is not negative"
             )
         report = check_certificate(self.data, self.alpha, self.certificate)
         if not report.feasible:
-            raise InfeasibleLMIError(
+            raise self.refusal(
                 "the solver's solution fails the independent check of (14) (largest eigenvalue "
-                f"{report.max_eig:+.3g}; violated: {', '.join(report.violated_blocks) or 'none'})",
-                status=status,
-                t=t,
-                alpha=self.alpha,
+                f"{report.max_eig:+.3g}; violated: {', '.join(report.violated_blocks) or 'none'})"
             )
         return report
 
@@ -384,12 +382,9 @@ def _check_observer_decay(
         return
     slowest = float(np.max(np.linalg.eigvals(data.W + report.L @ data.B @ data.V).real))
     if slowest >= -decay * (1 - 1e-6):
-        raise InfeasibleLMIError(
+        raise solved.refusal(
             f"the solution's observer W + L B V has a mode at real part {slowest:.6g}, not below "
-            f"-observer_decay = {-decay:g}",
-            status=solved.info.get("status", ""),
-            t=solved.info.get("t"),
-            alpha=solved.alpha,
+            f"-observer_decay = {-decay:g}"
         )
 
 
@@ -474,12 +469,9 @@ def _search_alpha(
         "tried": [(s.alpha, s.info.get("t")) for s in cache.values()],
     }
     if not best.level < 0:
-        raise InfeasibleLMIError(
+        raise best.refusal(
             f"LMI (14) is infeasible for every alpha the search tried in the box "
-            f"[{box[0]:g}, {box[1]:g}]^4 ({len(cache)} solves)",
-            status=best.info.get("status", ""),
-            t=best.info.get("t"),
-            alpha=best.alpha,
+            f"[{box[0]:g}, {box[1]:g}]^4 ({len(cache)} solves)"
         )
     return best.alpha, best, log
 
