@@ -106,13 +106,25 @@ def random_case(n: int, seed: int):
     return plant, dc.ExosystemDisturbance.harmonic(1.0, outputs=m)
 
 
-def _time(call, repeats: int) -> tuple[float, float]:
-    times, value = [], None
+def _interleaved(first, second, repeats: int) -> tuple[float, float, float, object, object]:
+    """Medians of both calls and of the per-pair ratio, the calls alternating so that drift in
+    the machine's load falls on both alike."""
+    times_a, times_b, value_a, value_b = [], [], None, None
     for _ in range(repeats):
         start = time.perf_counter()
-        value = call()
-        times.append(time.perf_counter() - start)
-    return statistics.median(times), value
+        value_a = first()
+        times_a.append(time.perf_counter() - start)
+        start = time.perf_counter()
+        value_b = second()
+        times_b.append(time.perf_counter() - start)
+    ratios = [b / a for a, b in zip(times_a, times_b, strict=True)]
+    return (
+        statistics.median(times_a),
+        statistics.median(times_b),
+        statistics.median(ratios),
+        value_a,
+        value_b,
+    )
 
 
 def main() -> None:
@@ -135,11 +147,12 @@ def main() -> None:
             except dc.InfeasibleLMIError as err:
                 return err.t
 
-        t_ours, level_ours = _time(ours, repeats)
-        t_cvx, level_cvx = _time(lambda plant=plant, exo=exo: cvxpy_theorem1(plant, exo), repeats)
+        t_ours, t_cvx, ratio, level_ours, level_cvx = _interleaved(
+            ours, lambda plant=plant, exo=exo: cvxpy_theorem1(plant, exo), repeats
+        )
         print(
             f"{label:<16} {1e3 * t_ours:>10.1f}ms {1e3 * t_cvx:>13.1f}ms "
-            f"{t_cvx / t_ours:>6.2f}x {level_ours:>10.5f} {level_cvx:>10.5f}"
+            f"{ratio:>6.2f}x {level_ours:>10.5f} {level_cvx:>10.5f}"
         )
 
 
