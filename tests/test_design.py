@@ -394,3 +394,16 @@ def test_alpha_search_improves_the_normalised_margin(models, design):
     searched = dc.dobc_design(*models, alpha="search")
     assert searched.report.normalised_max_eig <= design.report.normalised_max_eig + 1e-6
     assert searched.report.normalised_max_eig < 0 and searched.margin < 0
+
+
+def test_a_crashing_picos_solver_is_an_answer_not_a_traceback(models, monkeypatch):
+    """PICOS + CVXOPT can raise deep inside cvxopt (e.g. 'math domain error')."""
+    import picos
+
+    def crash(self, **options):
+        raise ValueError("math domain error")
+
+    monkeypatch.setattr(picos.Problem, "solve", crash)
+    with pytest.raises(dc.InfeasibleLMIError, match="no solution") as info:
+        dc.dobc_design(*models, solver="cvxopt")
+    assert info.value.status == "solver error: ValueError: math domain error"
