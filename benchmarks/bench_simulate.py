@@ -5,7 +5,8 @@ output on 2001 points). Measured side by side in one run, medians of several:
 
 * ``simulate`` at rtol 1e-6 (atol 1e-9), the library's defaults;
 * ``scipy.integrate.solve_ivp`` (RK45) on the same loop with x(t - tau) replaced by x(t), at the
-  same tolerances: the speed to beat;
+  same tolerances, given the very right-hand side simulate uses (solver against solver), and
+  given the loop written equation by equation (``tests/reference_dde.py``, as a user would);
 * accuracy: ``simulate`` at rtol 1e-6 and 1e-8 against a reference, the fixed-step RK4 method of
   steps of ``tests/reference_dde.py`` (h = 2.5e-4, breakpoints on the grid), itself checked
   against ``simulate`` at rtol 1e-12;
@@ -64,28 +65,68 @@ def main() -> None:
         return rhs(t, z, z)
 
     def scipy_rk45():
-        return solve_ivp(delay_free, (0.0, T), z0, method="RK45", t_eval=T_EVAL, rtol=1e-6,
-                         atol=1e-9)
-
-    ours()
-    scipy_rk45()
-    t_ours = _median(ours, args.repeats)
-    t_scipy = _median(scipy_rk45, args.repeats)
-    print("Paper loop, 9 states, 20 s, 2001 outputs, rtol 1e-6 / atol 1e-9 (medians of "
-          f"{args.repeats}):")
-    print(f"  simulate (with delay tau(t))          {1e3 * t_ours:8.1f} ms")
-    print(f"  solve_ivp RK45 (delay removed)        {1e3 * t_scipy:8.1f} ms")
-    print(f"  ratio simulate / solve_ivp            {t_ours / t_scipy:8.2f}")
+        return solve_ivp(
+            delay_free, (0.0, T), z0, method="RK45", t_eval=T_EVAL, rtol=1e-6, atol=1e-9
+        )
 
     reference_loop = paper_closed_loop(tf=T)
+
+    def scipy_by_equations():
+        return solve_ivp(
+            lambda t, z: reference_loop.rhs(t, z, z),
+            (0.0, T),
+            z0,
+            method="RK45",
+            t_eval=T_EVAL,
+            rtol=1e-6,
+            atol=1e-9,
+        )
+
+    calls = {"simulate": ours, "same": scipy_rk45, "equations": scipy_by_equations}
+    times = {key: [] for key in calls}
+    for call in calls.values():
+        call()
+    for _ in range(args.repeats):  # interleaved, so that drift in the load falls on all alike
+        for key, call in calls.items():
+            start = time.perf_counter()
+            call()
+            times[key].append(time.perf_counter() - start)
+    med = {key: statistics.median(v) for key, v in times.items()}
+    ratio = {
+        key: statistics.median([a / b for a, b in zip(times["simulate"], times[key], strict=True)])
+        for key in ("same", "equations")
+    }
+    print(
+        "Paper loop, 9 states, 20 s, 2001 outputs, rtol 1e-6 / atol 1e-9 (medians of "
+        f"{args.repeats}, interleaved):"
+    )
+    print(f"  simulate (with delay tau(t))                        {1e3 * med['simulate']:8.1f} ms")
+    print(
+        f"  solve_ivp RK45, delay removed, simulate's own rhs   {1e3 * med['same']:8.1f} ms"
+        f"   ratio simulate / it {ratio['same']:.2f}"
+    )
+    print(
+        f"  solve_ivp RK45, delay removed, rhs by equations     {1e3 * med['equations']:8.1f} ms"
+        f"   ratio simulate / it {ratio['equations']:.2f}"
+    )
+
     breaks = delay_breakpoints(reference_loop.tau, 0.0, T, order=4)
     start = time.perf_counter()
-    _, z_rk4 = rk4_method_of_steps(reference_loop.rhs, reference_loop.t_span, reference_loop.z0,
-                                   reference_loop.tau, 2.5e-4, T_EVAL, breaks)
+    _, z_rk4 = rk4_method_of_steps(
+        reference_loop.rhs,
+        reference_loop.t_span,
+        reference_loop.z0,
+        reference_loop.tau,
+        2.5e-4,
+        T_EVAL,
+        breaks,
+    )
     t_ref = time.perf_counter() - start
     z_tight = ours(1e-12, 1e-15).states
-    print(f"Reference RK4 method of steps, h = 2.5e-4: {t_ref:.1f} s; it differs from simulate "
-          f"at rtol 1e-12 by {np.abs(z_rk4 - z_tight).max():.2e}")
+    print(
+        f"Reference RK4 method of steps, h = 2.5e-4: {t_ref:.1f} s; it differs from simulate "
+        f"at rtol 1e-12 by {np.abs(z_rk4 - z_tight).max():.2e}"
+    )
     for rtol, atol in ((1e-6, 1e-9), (1e-8, 1e-11)):
         err = np.abs(ours(rtol, atol).states - z_rk4).max()
         print(f"  simulate at rtol {rtol:.0e}: max |z - z_ref| = {err:.2e}")
@@ -101,8 +142,10 @@ def main() -> None:
 
     t_mc = _median(campaign, max(1, args.repeats // 3))
     t_16 = _median(sixteen, max(1, args.repeats // 3))
-    print(f"Monte Carlo, 64 traces (32 smooth + 32 extreme, batches of 64): {t_mc:.2f} s; "
-          f"16 single simulations: {t_16:.2f} s; ratio {t_mc / t_16:.2f} (target <= 1)")
+    print(
+        f"Monte Carlo, 64 traces (32 smooth + 32 extreme, batches of 64): {t_mc:.2f} s; "
+        f"16 single simulations: {t_16:.2f} s; ratio {t_mc / t_16:.2f} (target <= 1)"
+    )
 
 
 if __name__ == "__main__":
