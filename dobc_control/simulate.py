@@ -71,19 +71,21 @@ class ClosedLoop:
     def rhs(
         self, disturbance: Callable[[float], NDArray] | None = None
     ) -> Callable[[float, NDArray, NDArray], NDArray]:
-        """The right-hand side ``f(t, z, z_delayed)`` for :func:`solve_dde`."""
-        n, M0, M1 = self.n, self.M0, self.M1
-        F, DE1, E2, Dunc = self.F, None, self.E2, self.Dunc
-        if F is not None:
-            DE1 = self.E1
+        """The right-hand side ``f(t, z, z_delayed)`` for :func:`solve_dde`.
+
+        The uncertainty adds :math:`D_{unc} F(t) (E_1 x + E_2 x(t - \\tau))` to the plant's rows
+        (3); a given disturbance signal enters through ``Bd``.
+        """
+        n, M0, M1, Bd = self.n, self.M0, self.M1, self.Bd
+        F, Dunc, E1, E2 = self.F, self.Dunc, self.E1, self.E2
 
         def f(t: float, z: NDArray, z_delayed: NDArray) -> NDArray:
             x_delayed = z_delayed[:n]
             dz = M0 @ z + M1 @ x_delayed
             if F is not None:
-                dz[:n] += Dunc @ (np.asarray(F(t)) @ (DE1 @ z[:n] + E2 @ x_delayed))
+                dz[:n] += Dunc @ (np.asarray(F(t)) @ (E1 @ z[:n] + E2 @ x_delayed))
             if disturbance is not None:
-                dz += self.Bd @ np.asarray(disturbance(t), dtype=float)
+                dz += Bd @ disturbance(t)
             return dz
 
         return f
