@@ -157,7 +157,7 @@ def test_manufactured_time_varying_delay(seed):
     assert np.max(np.abs(sol.y - exact)) < 1e-7
 
 
-@settings(max_examples=8, deadline=None)
+@settings(max_examples=8, deadline=None, derandomize=True)
 @given(
     seed=st.integers(0, 10_000),
     c=st.floats(0.05, 1.5),
