@@ -241,6 +241,27 @@ class DenseHistory:
         if amin < self._tb[self._np] - self.window * (1 + 1e-12):
             raise self._too_old(amin)
 
+    def _basis(
+        self, alpha: np.ndarray, overlap: bool
+    ) -> tuple[np.ndarray, np.ndarray | None, np.ndarray]:
+        """Piece index, mask of arguments before the store (or None) and power basis of `alpha`.
+
+        Shared by :meth:`lookup` and :meth:`lookup_blocks`: the arguments before the stored
+        solution get piece 0 here and are overwritten from the history by the caller.
+        """
+        idx, imin = self._locate(alpha, overlap)
+        if self.window is not None:
+            self._check_window(alpha)
+        mask = None
+        if imin < 0:
+            mask = idx < 0
+            if not self._origin:
+                raise self._too_old(float(alpha[mask][0]))
+            idx = np.maximum(idx, 0)
+        th = alpha - self._tb.take(idx)
+        th *= self._ih.take(idx)
+        return idx, mask, th[:, None] ** self._pow
+
     def lookup(self, alpha: np.ndarray, overlap: bool) -> np.ndarray:
         """Values at the (clamped) delayed arguments ``alpha``.
 
@@ -259,21 +280,10 @@ class DenseHistory:
             out = self._lookup_few(alpha.tolist(), overlap)
             if out is not None:
                 return out
-        idx, imin = self._locate(alpha, overlap)
-        if self.window is not None:
-            self._check_window(alpha)
-        if imin >= 0:
-            th = alpha - self._tb.take(idx)
-            th *= self._ih.take(idx)
-            v = th[:, None] ** self._pow
-            return np.matmul(v[:, None, :], self._c[idx])[:, 0, :]
-        mask = idx < 0
-        if not self._origin:
-            raise self._too_old(float(alpha[mask][0]))
-        safe = np.maximum(idx, 0)
-        th = (alpha - self._tb[safe]) * self._ih[safe]
-        v = th[:, None] ** self._pow
-        out = np.matmul(v[:, None, :], self._c[safe])[:, 0, :]
+        idx, mask, v = self._basis(alpha, overlap)
+        out = np.matmul(v[:, None, :], self._c[idx])[:, 0, :]
+        if mask is None:
+            return out
         if self._hconst is not None:
             out[mask] = self._hconst
         else:
@@ -328,21 +338,10 @@ class DenseHistory:
         -------
         ndarray, shape (m, n // batch)
         """
-        idx, imin = self._locate(alpha, overlap)
-        if self.window is not None:
-            self._check_window(alpha)
-        if imin >= 0:
-            th = alpha - self._tb.take(idx)
-            th *= self._ih.take(idx)
-            v = th[:, None] ** self._pow
-            return np.matmul(v[:, None, :], self._c4[idx, :, blk])[:, 0, :]
-        mask = idx < 0
-        if not self._origin:
-            raise self._too_old(float(alpha[mask][0]))
-        safe = np.maximum(idx, 0)
-        th = (alpha - self._tb[safe]) * self._ih[safe]
-        v = th[:, None] ** self._pow
-        out = np.matmul(v[:, None, :], self._c4[safe, :, blk])[:, 0, :]
+        idx, mask, v = self._basis(alpha, overlap)
+        out = np.matmul(v[:, None, :], self._c4[idx, :, blk])[:, 0, :]
+        if mask is None:
+            return out
         if self._hconst2 is not None:
             out[mask] = self._hconst2[blk[mask]]
         else:
