@@ -79,6 +79,10 @@ class ConstantUncertainty:
     def __call__(self, t: float) -> NDArray:
         return self.F
 
+    def at_times(self, times: ArrayLike) -> NDArray:
+        """F at each of `times`, shape (m, p, r)."""
+        return np.broadcast_to(self.F, (np.size(times), *self.F.shape))
+
     def __repr__(self) -> str:
         return "constant " + np.array2string(self.F, precision=3, separator=", ")
 
@@ -131,12 +135,21 @@ class DiagonalSinusoidUncertainty:
             "_arrays",
             (np.array(amplitudes), np.array(omegas), np.array(phases), np.arange(k)),
         )
+        object.__setattr__(self, "_flat_diagonal", np.arange(k) * (shape[1] + 1))
 
     def __call__(self, t: float) -> NDArray:
         amplitudes, omegas, phases, diagonal = self._arrays
         F = np.zeros(self.shape)
         F[diagonal, diagonal] = amplitudes * np.sin(omegas * t + phases)
         return F
+
+    def at_times(self, times: ArrayLike) -> NDArray:
+        """F at each of `times`, shape (m, p, r), in one vectorised evaluation."""
+        amplitudes, omegas, phases, _ = self._arrays
+        times = np.asarray(times, dtype=float).reshape(-1, 1)
+        F = np.zeros((times.shape[0], self.shape[0] * self.shape[1]))
+        F[:, self._flat_diagonal] = amplitudes * np.sin(omegas * times + phases)
+        return F.reshape(-1, *self.shape)
 
     def __repr__(self) -> str:
         terms = [
@@ -181,6 +194,13 @@ class SmoothRandomUncertainty:
             s, self.coefficients[:, 1], 1
         )
 
+    def at_times(self, times: ArrayLike) -> NDArray:
+        """F at each of `times`, shape (m, p, r), in one vectorised evaluation."""
+        phase = np.outer(np.asarray(times, dtype=float).ravel(), self.omegas)
+        return np.tensordot(np.cos(phase), self.coefficients[:, 0], 1) + np.tensordot(
+            np.sin(phase), self.coefficients[:, 1], 1
+        )
+
 
 @dataclass(frozen=True)
 class PiecewiseConstantUncertainty:
@@ -213,6 +233,11 @@ class PiecewiseConstantUncertainty:
 
     def __call__(self, t: float) -> NDArray:
         return self.values[np.searchsorted(self.switches, t, side="right")]
+
+    def at_times(self, times: ArrayLike) -> NDArray:
+        """F at each of `times`, shape (m, p, r)."""
+        times = np.asarray(times, dtype=float).ravel()
+        return self.values[np.searchsorted(self.switches, times, side="right")]
 
 
 @dataclass(frozen=True)

@@ -22,11 +22,11 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from ._validation import as_vector
-from .dde import solve_dde
+from .dde import LinearRHS, solve_dde
 from .design import ControllerObserver
 from .systems import ExosystemDisturbance, UncertainDelaySystem
 
-__all__ = ["ClosedLoop", "closed_loop", "simulate"]
+__all__ = ["ClosedLoop", "ClosedLoopRHS", "closed_loop", "simulate"]
 
 
 @dataclass(frozen=True)
@@ -68,27 +68,13 @@ class ClosedLoop:
         """N, the closed loop's state dimension."""
         return self.M0.shape[0]
 
-    def rhs(
-        self, disturbance: Callable[[float], NDArray] | None = None
-    ) -> Callable[[float, NDArray, NDArray], NDArray]:
+    def rhs(self, disturbance: Callable[[float], NDArray] | None = None) -> ClosedLoopRHS:
         """The right-hand side ``f(t, z, z_delayed)`` for :func:`solve_dde`.
 
         The uncertainty adds :math:`D_{unc} F(t) (E_1 x + E_2 x(t - \\tau))` to the plant's rows
         (3); a given disturbance signal enters through ``Bd``.
         """
-        n, M0, M1, Bd = self.n, self.M0, self.M1, self.Bd
-        F, Dunc, E1, E2 = self.F, self.Dunc, self.E1, self.E2
-
-        def f(t: float, z: NDArray, z_delayed: NDArray) -> NDArray:
-            x_delayed = z_delayed[:n]
-            dz = M0 @ z + M1 @ x_delayed
-            if F is not None:
-                dz[:n] += Dunc @ (np.asarray(F(t)) @ (E1 @ z[:n] + E2 @ x_delayed))
-            if disturbance is not None:
-                dz += Bd @ disturbance(t)
-            return dz
-
-        return f
+        return ClosedLoopRHS(self, disturbance)
 
     @property
     def output_labels(self) -> list[str]:
@@ -116,6 +102,82 @@ class ClosedLoop:
             d = self.V @ z[n : n + q]
         u = self.K @ x - (d_hat if self.compensate else 0.0)
         return {"x": x, "d": d, "d_hat": d_hat, "u": u}
+
+
+class ClosedLoopRHS(LinearRHS):
+    r"""The closed loop's right-hand side, linear in z and in the delayed z_d.
+
+    .. math::
+
+        A(t) &= M_0 + P^\top D_{unc} F(t) E_1 P, \\
+        A_d(t) &= (M_1 + P^\top D_{unc} F(t) E_2) P, \qquad c(t) = B_d\, d(t),
+
+    with :math:`P = [I_n\; 0]` picking x out of z. Called as ``f(t, z, z_delayed)`` it gives
+    :math:`A(t) z + A_d(t) z_d + c(t)` directly; :meth:`stage_matrices` gives the
+    coefficients at all the stage times of a step at once, so that :func:`solve_dde` spends
+    one product per stage.
+    """
+
+    def __init__(
+        self, loop: ClosedLoop, disturbance: Callable[[float], NDArray] | None = None
+    ) -> None:
+        self.loop = loop
+        self.disturbance = disturbance
+        N, n = loop.size, loop.n
+        p, r = loop.Dunc.shape[1], loop.E1.shape[0]
+        self._BdT = loop.Bd.T.copy()
+        # [A(t) | A_d(t)] = [M0 | M1 P] + sum_ab F_ab(t) P' Dunc[:, a] [E1[b, :] P | E2[b, :] P]:
+        # one product of the flattened F at the stage times with G gives every stage's pair
+        G = np.zeros((p, r, N, 2 * N))
+        G[:, :, :n, :n] = np.einsum("ca,bd->abcd", loop.Dunc, loop.E1)
+        G[:, :, :n, N : N + n] = np.einsum("ca,bd->abcd", loop.Dunc, loop.E2)
+        self._G = G.reshape(p * r, 2 * N * N)
+        self._M = np.zeros((N, 2 * N))
+        self._M[:, :N] = loop.M0
+        self._M[:, N : N + n] = loop.M1
+
+    def __call__(self, t: float, z: NDArray, z_delayed: NDArray) -> NDArray:
+        loop = self.loop
+        n = loop.n
+        x_delayed = z_delayed[:n]
+        dz = loop.M0 @ z + loop.M1 @ x_delayed
+        if loop.F is not None:
+            dz[:n] += loop.Dunc @ (np.asarray(loop.F(t)) @ (loop.E1 @ z[:n] + loop.E2 @ x_delayed))
+        if self.disturbance is not None:
+            dz += loop.Bd @ self.disturbance(t)
+        return dz
+
+    def uncertainty(self, times: NDArray) -> NDArray | None:
+        """F at the stage times, shape (m, p, r), or None without uncertainty."""
+        F = self.loop.F
+        return None if F is None else uncertainty_at(F, times)
+
+    def stage_matrices(self, times: NDArray) -> tuple[NDArray, NDArray, NDArray | None]:
+        """A(t_i), A_d(t_i) (constant when there is no uncertainty) and c(t_i) at every time.
+
+        Written over leading axes, so that a subclass whose :meth:`uncertainty` returns one
+        F per trace, shape (m, B, p, r), gets matrices of shape (m, B, N, N).
+        """
+        N = self.loop.size
+        F = self.uncertainty(times)
+        if F is None:
+            A_Ad = self._M
+        else:
+            lead = F.shape[:-2]
+            A_Ad = (F.reshape(*lead, -1) @ self._G).reshape(*lead, N, 2 * N)
+            A_Ad += self._M
+        c = None
+        if self.disturbance is not None:
+            c = np.array([self.disturbance(t) for t in times.tolist()]) @ self._BdT
+        return A_Ad[..., :N], A_Ad[..., N:], c
+
+
+def uncertainty_at(F: Callable[[float], ArrayLike], times: NDArray) -> NDArray:
+    """F(t) at each of `times`, shape (m, p, r): vectorised where the profile offers it."""
+    at_times = getattr(F, "at_times", None)
+    if at_times is not None:
+        return np.asarray(at_times(times), dtype=float)
+    return np.array([np.asarray(F(t), dtype=float) for t in times.tolist()])
 
 
 def closed_loop(

@@ -42,6 +42,26 @@ def test_paul_111_exact_and_breakpoints():
     np.testing.assert_array_equal(sol.t, te)
 
 
+@pytest.mark.parametrize("tau", [0.3, 0.7])
+def test_constant_delays_landing_on_their_breakpoints(tau):
+    """x' = -x(t - tau), x = 1 before 0: x(t) = sum_k (-1)^k (t - (k - 1) tau)^k / k!.
+
+    Steps that land on t0 + k tau have h = tau up to round-off; they must not be taken for
+    steps longer than the delay.
+    """
+    te = np.linspace(0.0, 3.0, 31)
+    sol = solve_dde(paul, (0.0, 3.0), [1.0], tau, rtol=1e-9, atol=1e-12, t_eval=te)
+    exact = [
+        sum(
+            (-1) ** k * (t - (k - 1) * tau) ** k / math.factorial(k)
+            for k in range(int(t / tau) + 2)
+        )
+        for t in te
+    ]
+    assert sol.success
+    np.testing.assert_allclose(sol.y[0], exact, atol=1e-8)
+
+
 def test_paul_rk23():
     te = np.linspace(0.0, 5.0, 51)
     sol = solve_dde(paul, (0.0, 5.0), [1.0], 1.0, method="RK23", rtol=1e-8, atol=1e-10, t_eval=te)

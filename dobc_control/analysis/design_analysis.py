@@ -62,8 +62,8 @@ class DesignAnalysis:
             f"nominal loop at tau = {self.tau:g}: spectral abscissa {self.spectral_abscissa:+.6g}",
             "  rightmost roots: " + ", ".join(f"{r:.4f}" for r in self.rightmost_roots),
             f"  delay margin: {self.delay_margin:g}",
-            "  stable constant delays: " + ", ".join(
-                f"[{lo:g}, {hi:g}]" for lo, hi in self.stable_delay_intervals),
+            "  stable constant delays: "
+            + ", ".join(f"[{lo:g}, {hi:g}]" for lo, hi in self.stable_delay_intervals),
             "observer eig(W + LBV): " + ", ".join(f"{r:.4f}" for r in self.observer_eigenvalues),
         ]
         for margin in (self.uncertainty_margin, self.delay_rate_margin):

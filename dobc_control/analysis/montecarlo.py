@@ -28,7 +28,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from .._validation import as_vector
-from ..dde import solve_dde
+from ..dde import LinearRHS, solve_dde
 from ..design import ControllerObserver
 from ..profiles import (
     PiecewiseConstantUncertainty,
@@ -36,7 +36,7 @@ from ..profiles import (
     SmoothRandomDelay,
     SmoothRandomUncertainty,
 )
-from ..simulate import ClosedLoop, closed_loop, initial_estimate
+from ..simulate import ClosedLoop, ClosedLoopRHS, closed_loop, initial_estimate
 from ..systems import ExosystemDisturbance, UncertainDelaySystem
 
 __all__ = ["MonteCarloResponse", "TraceSample", "monte_carlo", "sample_traces"]
@@ -154,17 +154,19 @@ class _BatchResult:
 
 
 def _stacked_uncertainty(samples: Sequence[TraceSample], shape: tuple[int, int]):
-    """F_b(t) of every trace at once, shape (B, p, r), for the kinds drawn by sample_traces."""
+    """F_b(t) of every trace at each of m times, shape (m, B, p, r), for sample_traces' kinds."""
     Fs = [s.F for s in samples]
     if all(isinstance(F, SmoothRandomUncertainty) for F in Fs):
-        C = np.stack([F.coefficients for F in Fs])  # (B, K, 2, p, r)
+        # F_b(t) = sum_k cos(w_bk t) C_bk + sin(w_bk t) S_bk: per trace, the row of cosines and
+        # sines times the stacked coefficients (B, 2K, p r)
+        CS = np.stack([F.coefficients.transpose(1, 0, 2, 3) for F in Fs])  # (B, 2, K, p, r)
+        CS = CS.reshape(len(Fs), -1, shape[0] * shape[1])
         W = np.stack([F.omegas for F in Fs])  # (B, K)
 
-        def smooth(t: float) -> NDArray:
-            c, s = np.cos(W * t), np.sin(W * t)
-            return np.einsum("bk,bkpr->bpr", c, C[:, :, 0]) + np.einsum(
-                "bk,bkpr->bpr", s, C[:, :, 1]
-            )
+        def smooth(times: NDArray) -> NDArray:
+            phase = W * times[:, None, None]  # (m, B, K)
+            trig = np.concatenate([np.cos(phase), np.sin(phase)], axis=2).transpose(1, 0, 2)
+            return np.matmul(trig, CS).transpose(1, 0, 2).reshape(times.size, len(Fs), *shape)
 
         return smooth
     if all(isinstance(F, PiecewiseConstantUncertainty) for F in Fs):
@@ -172,11 +174,33 @@ def _stacked_uncertainty(samples: Sequence[TraceSample], shape: tuple[int, int])
         values = np.stack([F.values for F in Fs])  # (B, S + 1, p, r)
         rows = np.arange(len(Fs))
 
-        def piecewise(t: float) -> NDArray:
-            return values[rows, (switches <= t).sum(axis=1)]
+        def piecewise(times: NDArray) -> NDArray:
+            held = (switches <= times[:, None, None]).sum(axis=2)  # (m, B)
+            return values[rows, held]
 
         return piecewise
-    return lambda t: np.stack([np.asarray(F(t), dtype=float).reshape(shape) for F in Fs])
+    return lambda times: np.array(
+        [[np.asarray(F(t), dtype=float).reshape(shape) for F in Fs] for t in times.tolist()]
+    )
+
+
+class _BatchLoopRHS(ClosedLoopRHS):
+    """The closed loop of B traces stepped together, trace b with its own F_b(t).
+
+    The state is B blocks of the loop's state; :meth:`stage_matrices` (inherited) gives one
+    A(t) and A_d(t) per trace, of shape (m, B, N, N).
+    """
+
+    def __init__(self, loop: ClosedLoop, traces: int, uncertainties) -> None:
+        super().__init__(loop)
+        self.traces = traces
+        self.uncertainties = uncertainties
+
+    # the generic evaluation through stage_matrices, which knows the batch layout
+    __call__ = LinearRHS.__call__
+
+    def uncertainty(self, times: NDArray) -> NDArray | None:
+        return None if self.uncertainties is None else self.uncertainties(times)
 
 
 def _stacked_delay(samples: Sequence[TraceSample]):
@@ -191,22 +215,12 @@ def _stacked_delay(samples: Sequence[TraceSample]):
 def _run_batch(job: _BatchJob) -> _BatchResult:
     """Step one batch of traces together (module-level so that process pools can call it)."""
     loop, B = job.loop, len(job.samples)
-    n, N = loop.n, loop.size
-    M0T, M1T = loop.M0.T.copy(), loop.M1.T.copy()
+    N = loop.size
     has_F = loop.Dunc.size > 0 and job.samples[0].F is not None
     F_all = (
         _stacked_uncertainty(job.samples, (loop.Dunc.shape[1], loop.E1.shape[0])) if has_F else None
     )
-    E1T, E2T, DT = loop.E1.T, loop.E2.T, loop.Dunc.T
-
-    def rhs(t: float, z: NDArray, z_delayed: NDArray) -> NDArray:
-        Z = z.reshape(B, N)
-        Xd = z_delayed[:, :n]
-        dZ = Z @ M0T + Xd @ M1T
-        if F_all is not None:
-            w = Z[:, :n] @ E1T + Xd @ E2T  # (B, r)
-            dZ[:, :n] += np.einsum("bpr,br->bp", F_all(t), w) @ DT
-        return dZ.ravel()
+    rhs = _BatchLoopRHS(loop, B, F_all)
 
     # Switch times of piecewise-constant realisations (a grid shared by all traces): stepping onto
     # them is far cheaper than letting error control find each jump.

@@ -6,6 +6,7 @@ delays may be constant, time-varying, vanishing, several, or one per trace in ba
 """
 
 from .history import DenseHistory
+from .linear import LinearRHS
 from .solver import DDEResult, solve_dde
 from .tableau import METHODS, BogackiShampine32, DormandPrince54, RungeKuttaPair
 
@@ -15,6 +16,7 @@ __all__ = [
     "DDEResult",
     "DenseHistory",
     "DormandPrince54",
+    "LinearRHS",
     "RungeKuttaPair",
     "solve_dde",
 ]

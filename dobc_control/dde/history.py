@@ -112,7 +112,10 @@ class DenseHistory:
 
     def _refresh_views(self) -> None:
         if self.batch:
-            self._c4 = self._c.reshape(self._cap, self.degree + 1, self.batch, self._nb)
+            # rows (piece, power, trace) of nb values: block b of coefficient k of piece i is
+            # row (i * (degree + 1) + k) * B + b, so a batch lookup is one `take`
+            self._c_rows = self._c.reshape(-1, self._nb)
+            self._row_step = (np.arange(self.degree + 1) * self.batch)[None, :]
 
     def _make_room(self) -> None:
         """Drop pieces older than the window, or grow the storage (amortised O(1))."""
@@ -260,7 +263,16 @@ class DenseHistory:
             idx = np.maximum(idx, 0)
         th = alpha - self._tb.take(idx)
         th *= self._ih.take(idx)
-        return idx, mask, th[:, None] ** self._pow
+        return idx, mask, self._powers(th)
+
+    def _powers(self, th: np.ndarray) -> np.ndarray:
+        """The power basis ``th**k``, ``k = 0..degree``, as rows, by running products."""
+        v = np.empty((th.size, self.degree + 1))
+        v[:, 0] = 1.0
+        v[:, 1] = th
+        for k in range(2, self.degree + 1):
+            np.multiply(v[:, k - 1], th, out=v[:, k])
+        return v
 
     def lookup(self, alpha: np.ndarray, overlap: bool) -> np.ndarray:
         """Values at the (clamped) delayed arguments ``alpha``.
@@ -339,7 +351,8 @@ class DenseHistory:
         ndarray, shape (m, n // batch)
         """
         idx, mask, v = self._basis(alpha, overlap)
-        out = np.matmul(v[:, None, :], self._c4[idx, :, blk])[:, 0, :]
+        rows = (idx * ((self.degree + 1) * self.batch) + blk)[:, None] + self._row_step
+        out = np.einsum("ik,ikj->ij", v, self._c_rows.take(rows, axis=0))
         if mask is None:
             return out
         if self._hconst2 is not None:

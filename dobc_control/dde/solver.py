@@ -27,6 +27,7 @@ import numpy as np
 from scipy.optimize import brentq
 
 from .history import DenseHistory
+from .linear import LinearRHS, delayed_term
 from .tableau import RungeKuttaPair, get_method
 
 __all__ = ["DDEResult", "solve_dde"]
@@ -743,6 +744,42 @@ def solve_dde(
         v = lookup(alpha, overlap)
         return v.reshape(-1, k_del, n) if multi else v
 
+    # ------------------------------------------------------------------ linear fast path
+    # f = A(t) y + A_d(t) y_d + c(t) (LinearRHS): the coefficients at every node of a step in
+    # one call, then a product per stage; an iterated step only recomputes A_d y_d + c.  In
+    # batch mode the matrices are one per trace, (m, B, nb, nb).
+    linear = isinstance(fun, LinearRHS) and not zero_ode
+    span_guess = 1e-3 * (tf - t0)
+    stage_matrices = fun.stage_matrices if linear else None
+    per_node = (m_nodes, batch, nb, nb) if batch else (m_nodes, n, n)
+    shapes_A = ((nb, nb), per_node)
+    shapes_Ad = ((k_del, n, n), (m_nodes, k_del, n, n)) if multi else shapes_A
+
+    def check_stage_matrices(A_st: np.ndarray, Ad_st: np.ndarray, c_st) -> None:
+        if (
+            A_st.shape not in shapes_A
+            or Ad_st.shape not in shapes_Ad
+            or (c_st is not None and c_st.size != m_nodes * n)
+        ):
+            raise ValueError(
+                f"fun.stage_matrices must return A of shape {shapes_A[0]} or {shapes_A[1]}, "
+                f"A_d of shape {shapes_Ad[0]} or {shapes_Ad[1]} and c with {m_nodes} rows of "
+                f"{n} (or None) for {m_nodes} stage times; got {A_st.shape}, {Ad_st.shape} "
+                f"and {None if c_st is None else c_st.shape}"
+            )
+
+    def linear_product(A: np.ndarray, ys: np.ndarray, out: np.ndarray) -> None:
+        """out = A y for one stage: a matrix, or one per trace in batch mode."""
+        if not batch:
+            np.dot(A, ys, out=out)
+        elif A.ndim == 2:
+            np.dot(ys.reshape(batch, nb), A.T, out=out.reshape(batch, nb))
+        else:
+            np.matmul(A, ys.reshape(batch, nb, 1), out=out.reshape(batch, nb, 1))
+
+    if linear:  # shapes checked once, on the nodes of a first step
+        check_stage_matrices(*stage_matrices(t0 + nodes * min(span_guess, max_step)))
+
     # ------------------------------------------------------------------ initial stage
     nfev = 0
     if zero_ode:
@@ -874,7 +911,8 @@ def solve_dde(
                 times += t
                 alpha = delayed_args(times)
                 if const is not None:
-                    overlap = const_min < h
+                    # h > tau alone can be round-off on a step that lands on t + tau
+                    overlap = const_min < h and bool(alpha.max() > t)
                 else:
                     amax = alpha.max()
                     if amax != amax:
@@ -903,6 +941,20 @@ def solve_dde(
                         K[i] = fun(t + stage_c[i] * h, ys, ys)
                     y_new = np.dot(w_new, z_new)
                     K[s] = fun(t_new, y_new, y_new)
+                elif linear:
+                    if it == 0:
+                        A_st, Ad_st, c_st = stage_matrices(times)
+                        const_A = A_st.ndim == 2
+                    g_st = delayed_term(Ad_st, delayed_values(alpha, overlap), multi)
+                    g_st = g_st.reshape(m_nodes, n)
+                    if c_st is not None:
+                        g_st += c_st.reshape(m_nodes, n)
+                    for i in range(i_start, s + 1):
+                        j = sidx[i - 1]
+                        ys = np.dot(w_st[i], z_st[i])
+                        linear_product(A_st if const_A else A_st[j], ys, K[i])
+                        K[i] += g_st[j]
+                    y_new = ys
                 else:
                     yd = delayed_values(alpha, overlap)
                     for i in range(i_start, s):
