@@ -10,7 +10,11 @@ output on 2001 points). Measured side by side in one run, medians of several:
 * accuracy: ``simulate`` at rtol 1e-6 and 1e-8 against a reference, the fixed-step RK4 method of
   steps of ``tests/reference_dde.py`` (h = 2.5e-4, breakpoints on the grid), itself checked
   against ``simulate`` at rtol 1e-12;
-* Monte Carlo: 64 traces in vectorised batches against 16 single simulations.
+* the stepper's linear fast path (``LinearRHS``, which ``simulate`` uses) against its general
+  path (the same right-hand side as a plain function);
+* Monte Carlo: 64 traces in vectorised batches against 16 single simulations, both of the
+  paper's loop and of 16 of the campaign's own traces (the latter are dearer: the extreme
+  delays sweep down to zero, so their steps iterate).
 
 Run:  python benchmarks/bench_simulate.py [--repeats 7]
 """
@@ -27,6 +31,7 @@ import numpy as np
 from scipy.integrate import solve_ivp
 
 import dobc_control as dc
+from dobc_control.dde import solve_dde
 from dobc_control.examples import fighter
 from dobc_control.simulate import closed_loop
 
@@ -36,15 +41,6 @@ from reference_dde import delay_breakpoints, paper_closed_loop, rk4_method_of_st
 T = 20.0
 T_EVAL = np.linspace(0.0, T, 2001)
 INITIAL = {"x0": fighter.X0, "xi0": fighter.XI0, "xi_hat0": fighter.XI_HAT0}
-
-
-def _median(call, repeats: int) -> float:
-    times = []
-    for _ in range(repeats):
-        start = time.perf_counter()
-        call()
-        times.append(time.perf_counter() - start)
-    return statistics.median(times)
 
 
 def main() -> None:
@@ -82,7 +78,19 @@ def main() -> None:
             atol=1e-9,
         )
 
-    calls = {"simulate": ours, "same": scipy_rk45, "equations": scipy_by_equations}
+    def general_path():
+        return solve_dde(
+            lambda t, z, zd: rhs(t, z, zd), (0.0, T), z0_past, plant.tau, t_eval=T_EVAL,
+            rtol=1e-6, atol=1e-9, tau_max=plant.tau_max,
+        )  # fmt: skip
+
+    z0_past = z0
+    calls = {
+        "simulate": ours,
+        "same": scipy_rk45,
+        "equations": scipy_by_equations,
+        "general": general_path,
+    }
     times = {key: [] for key in calls}
     for call in calls.values():
         call()
@@ -94,7 +102,7 @@ def main() -> None:
     med = {key: statistics.median(v) for key, v in times.items()}
     ratio = {
         key: statistics.median([a / b for a, b in zip(times["simulate"], times[key], strict=True)])
-        for key in ("same", "equations")
+        for key in ("same", "equations", "general")
     }
     print(
         "Paper loop, 9 states, 20 s, 2001 outputs, rtol 1e-6 / atol 1e-9 (medians of "
@@ -108,6 +116,11 @@ def main() -> None:
     print(
         f"  solve_ivp RK45, delay removed, rhs by equations     {1e3 * med['equations']:8.1f} ms"
         f"   ratio simulate / it {ratio['equations']:.2f}"
+    )
+
+    print(
+        f"  solve_dde, general path (plain function)            {1e3 * med['general']:8.1f} ms"
+        f"   ratio simulate / it {ratio['general']:.2f}"
     )
 
     breaks = delay_breakpoints(reference_loop.tau, 0.0, T, order=4)
@@ -140,11 +153,31 @@ def main() -> None:
         for _ in range(16):
             dc.simulate(plant, exo, design, T, **kw)
 
-    t_mc = _median(campaign, max(1, args.repeats // 3))
-    t_16 = _median(sixteen, max(1, args.repeats // 3))
+    own = dc.sample_traces(plant, 16, seed=0)
+
+    def sixteen_own():
+        for sample in own:
+            dc.simulate(plant.replace(tau=sample.tau, F=sample.F), exo, design, T, **kw)
+
+    mc = {"campaign": campaign, "paper": sixteen, "own": sixteen_own}
+    mc_times = {key: [] for key in mc}
+    for _ in range(max(3, args.repeats // 2)):
+        for key, call in mc.items():
+            start = time.perf_counter()
+            call()
+            mc_times[key].append(time.perf_counter() - start)
+    m = {key: statistics.median(v) for key, v in mc_times.items()}
     print(
-        f"Monte Carlo, 64 traces (32 smooth + 32 extreme, batches of 64): {t_mc:.2f} s; "
-        f"16 single simulations: {t_16:.2f} s; ratio {t_mc / t_16:.2f} (target <= 1)"
+        f"Monte Carlo, 64 traces (32 smooth + 32 extreme, in batches): {m['campaign']:.2f} s "
+        f"(target: at most 16 single simulations)"
+    )
+    print(
+        f"  16 single simulations of the paper's loop:           {m['paper']:.2f} s, "
+        f"ratio {m['campaign'] / m['paper']:.2f}"
+    )
+    print(
+        f"  16 single simulations of the campaign's own traces:  {m['own']:.2f} s, "
+        f"ratio {m['campaign'] / m['own']:.2f}"
     )
 
 

@@ -26,11 +26,11 @@ from .analysis import (
     uncertainty_margin,
     verify_robust_feedback,
 )
-from .dde import DDEResult, solve_dde
+from .dde import DDEResult, LinearRHS, solve_dde
 from .design import ControllerObserver, dobc_design, verify_certificate
 from .exceptions import DesignError, InfeasibleLMIError
 from .lmi.certificate import CertificateReport
-from .simulate import ClosedLoop, closed_loop, simulate
+from .simulate import ClosedLoop, ClosedLoopRHS, closed_loop, simulate
 from .systems import ExosystemDisturbance, ExosystemWarning, UncertainDelaySystem
 
 __version__ = "0.1.0"
@@ -38,6 +38,7 @@ __version__ = "0.1.0"
 __all__ = [
     "CertificateReport",
     "ClosedLoop",
+    "ClosedLoopRHS",
     "ControllerObserver",
     "DDEResult",
     "DesignAnalysis",
@@ -46,6 +47,7 @@ __all__ = [
     "ExosystemWarning",
     "HarmonicSteadyState",
     "InfeasibleLMIError",
+    "LinearRHS",
     "MarginResult",
     "MonteCarloResponse",
     "RobustFeedback",

@@ -132,18 +132,23 @@ def _scalar_tau(fn: Callable, t: float, where: str) -> float:
     return float(v)
 
 
-def _vectorizes(fn: Callable, t0: float, tf: float) -> bool:
-    """Whether ``fn`` accepts an array of times and agrees with its scalar calls."""
+def _vectorizes(fn: Callable, t0: float, tf: float, batch: int | None = None) -> bool:
+    """Whether ``fn`` accepts an array of times and agrees with its scalar calls.
+
+    A single delay is tried on a vector of times (shape (3,) back); in batch mode on a
+    column of times (shape (3, B) back, a row per time).
+    """
     ts = np.array([t0, t0 + 0.377 * (tf - t0), tf])
+    shape = (3,) if batch is None else (3, batch)
     try:
         with np.errstate(all="ignore"), warnings.catch_warnings():
             warnings.simplefilter("ignore")
-            v = np.asarray(fn(ts), dtype=float)
+            v = np.asarray(fn(ts if batch is None else ts[:, None]), dtype=float)
     except Exception:
         return False
-    if v.shape != (3,):
+    if v.shape != shape:
         return False
-    s = np.array([float(np.asarray(fn(float(t)), dtype=float)) for t in ts])
+    s = np.array([np.asarray(fn(float(t)), dtype=float) for t in ts]).reshape(shape)
     return bool(np.allclose(v, s, rtol=1e-13, atol=1e-15))
 
 
@@ -210,9 +215,10 @@ class _Delays:
             _check_tau_value(v, t0, "tau")
             if v.shape == ():
                 self.funcs = [lambda t, _f=tau: np.full(batch, float(np.asarray(_f(t))))]
+                self.vectorized = [False]
             else:
                 self.funcs = [tau]
-            self.vectorized = [False]
+                self.vectorized = [_vectorizes(tau, t0, tf, batch)]
             return
         v = np.asarray(tau, dtype=float) if not isinstance(tau, str) else None
         if v is None or v.shape not in ((), (batch,)):
@@ -234,6 +240,8 @@ class _Delays:
         """Delays at ``times`` (not used on the all-constant path)."""
         if self.batch:
             fn = self.funcs[0]
+            if self.vectorized[0]:
+                return np.asarray(fn(times[:, None]), dtype=float)
             return np.array([fn(t) for t in times.tolist()], dtype=float)
         if self.k == 1:
             fn = self.funcs[0]
@@ -265,8 +273,7 @@ class _Delays:
     def alpha_grid(self, grid: np.ndarray) -> np.ndarray:
         """``alpha`` of each non-constant delay (or trace) on ``grid``, shape ``(r, G)``."""
         if self.batch:
-            fn = self.funcs[0]
-            return grid[None, :] - np.array([fn(t) for t in grid.tolist()], dtype=float).T
+            return grid[None, :] - self.taus(grid).T
         rows = []
         for f, vec in zip(self.funcs, self.vectorized, strict=True):
             if f is None:
@@ -828,7 +835,7 @@ def solve_dde(
 
     def rms(v: np.ndarray) -> float:
         if batch:
-            return math.sqrt(float(np.max(np.mean((v * v).reshape(batch, nb), axis=1))))
+            return math.sqrt(float((v * v).reshape(batch, nb).sum(axis=1).max()) / nb)
         return math.sqrt(float(np.dot(v, v)) / n)
 
     span = tf - t0
