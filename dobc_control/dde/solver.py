@@ -443,7 +443,9 @@ def solve_dde(
         ``fun(t, y, y_delayed) -> dy/dt`` of shape ``(n,)``.  ``y_delayed`` has shape
         ``(n,)`` for one delay, ``(k, n)`` for a sequence of ``k`` delays (row ``j`` at
         ``t - tau_j(t)``) and ``(B, n // B)`` in batch mode (row ``b`` is block ``b`` of the
-        state at its own ``t - tau_b(t)``).
+        state at its own ``t - tau_b(t)``).  A :class:`~dobc_control.dde.LinearRHS`
+        (``f = A(t) y + A_d(t) y_d + c(t)``) is stepped through its coefficients instead: one
+        call per step for all the stage times, then one product per stage.
     t_span : (float, float)
         Interval ``(t0, tf)`` with ``t0 < tf``.
     history : callable or array_like
