@@ -8,7 +8,8 @@ Run ``python benchmarks/bench_dde.py [--repeats N]``.  Printed, side by side in 
    their ratio, the number of right-hand side evaluations and the solver time per evaluation
    beyond the right-hand side itself.  Done for the loop written equation by equation
    (``tests/reference_dde.py``) and for the same loop with its matrices pre-multiplied, which
-   shows the stepping overhead more clearly.
+   shows the stepping overhead more clearly; then that loop as a ``LinearRHS``, whose
+   coefficients the stepper takes a step at a time (the path ``simulate`` takes).
 2. Accuracy at rtol 1e-6 and 1e-8 against a reference that two independent methods agree on:
    ``solve_dde`` at rtol 1e-12 and fixed-step RK4 (h = 1e-3) with Hermite history, steps
    split at the propagated breakpoints.
@@ -32,14 +33,14 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 import reference_dde as ref
 
-from dobc_control.dde import solve_dde
+from dobc_control.dde import LinearRHS, solve_dde
 
 RTOL, ATOL = 1e-6, 1e-9
 T_EVAL = np.linspace(0.0, 20.0, 2001)
 
 
-def fused_rhs():
-    """The same loop as ``z' = M z + Md z(t - tau) + [F(t)(E1 x + E2 x_d); 0; 0]``."""
+def fused_matrices():
+    """M, Md and the diagonals of E1, E2: ``z' = M z + Md z_d + [F (E1 x + E2 x_d); 0]``."""
     A, AD, B, K, L, V, W = ref.A, ref.AD, ref.B, ref.K, ref.L, ref.V, ref.W
     ux = K + V @ L  # u = K x - V (sigma - L x)
     wl = W + L @ B @ V
@@ -53,7 +54,12 @@ def fused_rhs():
     M[6:, :3] = -wl @ L + L @ A + L @ B @ ux
     M[6:, 6:] = wl - L @ B @ V
     Md[6:, :3] = L @ AD
-    e1, e2 = np.diag(ref.E1).copy(), np.diag(ref.E2).copy()
+    return M, Md, np.diag(ref.E1).copy(), np.diag(ref.E2).copy()
+
+
+def fused_rhs():
+    """The same loop as ``z' = M z + Md z(t - tau) + [F(t)(E1 x + E2 x_d); 0; 0]``."""
+    M, Md, e1, e2 = fused_matrices()
 
     def rhs(t, z, zd):
         out = M @ z + Md @ zd
@@ -64,6 +70,22 @@ def fused_rhs():
     return rhs
 
 
+class FusedLinear(LinearRHS):
+    """The pre-multiplied loop as a LinearRHS: A = M + pad(F E1), A_d = Md + pad(F E2)."""
+
+    def __init__(self):
+        self.M, self.Md, self.e1, self.e2 = fused_matrices()
+
+    def stage_matrices(self, times):
+        f = 0.5 * np.stack([np.sin(times), np.cos(times), np.sin(times)], axis=1)  # diag F(t)
+        A = np.repeat(self.M[None], times.size, axis=0)
+        Ad = np.repeat(self.Md[None], times.size, axis=0)
+        rows = np.arange(3)
+        A[:, rows, rows] += f * self.e1
+        Ad[:, rows, rows] += f * self.e2
+        return A, Ad, None
+
+
 def per_call(f, *args, n=3000):
     t1 = time.perf_counter()
     for _ in range(n):
@@ -71,7 +93,9 @@ def per_call(f, *args, n=3000):
     return (time.perf_counter() - t1) / n
 
 
-def bench_single(loop, rhs, label, repeats):
+def bench_single(loop, rhs, label, repeats, ivp_rhs=None):
+    """solve_dde on ``rhs`` against solve_ivp on ``ivp_rhs`` (default the same) with z_d = z."""
+    ivp_rhs = rhs if ivp_rhs is None else ivp_rhs
     td, ti = [], []
     for _ in range(repeats):  # interleaved, so that machine load affects both alike
         t1 = time.perf_counter()
@@ -79,12 +103,12 @@ def bench_single(loop, rhs, label, repeats):
                        t_eval=T_EVAL, tau_max=loop.tau_max)  # fmt: skip
         td.append(time.perf_counter() - t1)
         t1 = time.perf_counter()
-        si = solve_ivp(lambda t, z: rhs(t, z, z), loop.t_span, loop.z0, method="RK45",
+        si = solve_ivp(lambda t, z: ivp_rhs(t, z, z), loop.t_span, loop.z0, method="RK45",
                        rtol=RTOL, atol=ATOL, t_eval=T_EVAL)  # fmt: skip
         ti.append(time.perf_counter() - t1)
     assert sd.success and si.success
     td, ti = np.array(td), np.array(ti)
-    r = per_call(rhs, 0.3, loop.z0, loop.z0)
+    r = per_call(ivp_rhs, 0.3, loop.z0, loop.z0)
     md, mi = np.median(td), np.median(ti)
     print(f"  {label}: one right-hand side call {r * 1e6:.1f} us")
     print(
@@ -174,6 +198,10 @@ def main() -> None:
     )
     bench_single(loop, loop.rhs, "loop written equation by equation", args.repeats)
     bench_single(loop, fused_rhs(), "loop with pre-multiplied matrices", args.repeats)
+    bench_single(
+        loop, FusedLinear(), "the pre-multiplied loop as a LinearRHS for solve_dde (its linear "
+        "path), against solve_ivp on the pre-multiplied function", args.repeats, fused_rhs(),
+    )  # fmt: skip
     if not args.skip_accuracy:
         print("2. accuracy (max abs error over the 9 states and 2001 points)")
         bench_accuracy(loop)
