@@ -27,6 +27,21 @@ class LinearRHS:
 
     Subclasses implement :meth:`stage_matrices`; calling the object gives ``f(t, y, y_d)``,
     so it can be used wherever a plain right-hand side is expected.
+
+    Examples
+    --------
+    :math:`y' = -\sin(t)\, y - y(t - 1)`, stepped through its coefficients; the same
+    equation as a plain function gives the same steps:
+
+    >>> import numpy as np
+    >>> from dobc_control.dde import LinearRHS, solve_dde
+    >>> class Damped(LinearRHS):
+    ...     def stage_matrices(self, times):
+    ...         return -np.sin(times)[:, None, None], -np.ones((1, 1)), None
+    >>> fast = solve_dde(Damped(), (0.0, 5.0), np.ones(1), 1.0)
+    >>> plain = solve_dde(lambda t, y, yd: -np.sin(t) * y - yd, (0.0, 5.0), np.ones(1), 1.0)
+    >>> fast.nfev == plain.nfev and bool(np.allclose(fast.y, plain.y, rtol=0, atol=1e-13))
+    True
     """
 
     def stage_matrices(self, times: NDArray) -> tuple[NDArray, NDArray, NDArray | None]:
