@@ -69,7 +69,7 @@ class ClosedLoop:
         return self.M0.shape[0]
 
     def rhs(self, disturbance: Callable[[float], NDArray] | None = None) -> ClosedLoopRHS:
-        """The right-hand side ``f(t, z, z_delayed)`` for :func:`solve_dde`.
+        """The right-hand side ``f(t, z, z_delayed)`` of the loop, a :class:`ClosedLoopRHS`.
 
         The uncertainty adds :math:`D_{unc} F(t) (E_1 x + E_2 x(t - \\tau))` to the plant's rows
         (3); a given disturbance signal enters through ``Bd``.
