@@ -49,7 +49,7 @@ from dobc_control.profiles import DiagonalSinusoidUncertainty, SinusoidalDelay
 from dobc_control.simulate import ClosedLoop, closed_loop
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
-from reference_dde import delay_breakpoints, paper_closed_loop, rk4_method_of_steps
+from reference_dde import paper_reference
 
 T = 20.0
 T_EVAL = np.linspace(0.0, T, 2001)
@@ -166,18 +166,8 @@ def main() -> None:
     rhs = loop.rhs()
     z0 = np.concatenate([fighter.X0, fighter.XI0, fighter.XI_HAT0 + fighter.L_PRINTED @ fighter.X0])
 
-    reference_loop = paper_closed_loop(tf=T)
-    breaks = delay_breakpoints(reference_loop.tau, 0.0, T, order=4)
     start = time.perf_counter()
-    _, z_rk4 = rk4_method_of_steps(
-        reference_loop.rhs,
-        reference_loop.t_span,
-        reference_loop.z0,
-        reference_loop.tau,
-        2.5e-4,
-        T_EVAL,
-        breaks,
-    )
+    z_rk4 = paper_reference(T_EVAL, 2.5e-4)
     t_ref = time.perf_counter() - start
 
     def ours(rtol=RTOL, atol=ATOL):

@@ -245,6 +245,18 @@ def paper_closed_loop(phase: float = 0.0, tf: float = 20.0) -> PaperLoop:
     return PaperLoop(rhs, z0, lambda t: 0.5 + 0.5 * np.sin(t), 1.0, (0.0, tf))
 
 
+def paper_reference(t_eval: np.ndarray, h: float) -> np.ndarray:
+    """The paper's loop on [0, t_eval[-1]] at ``t_eval``, by the RK4 method of steps.
+
+    Fixed step ``h`` with the delay's breakpoints (orders up to 4) on the grid; the reference
+    of ``test_simulate.py`` and of the benchmarks.
+    """
+    loop = paper_closed_loop(tf=float(t_eval[-1]))
+    breaks = delay_breakpoints(loop.tau, *loop.t_span, order=4)
+    _, z = rk4_method_of_steps(loop.rhs, loop.t_span, loop.z0, loop.tau, h, t_eval, breaks)
+    return z
+
+
 def paper_closed_loop_batch(
     phases: np.ndarray, delay_phases: np.ndarray, tf: float = 20.0
 ) -> tuple[Callable, np.ndarray, Callable, float, tuple[float, float]]:

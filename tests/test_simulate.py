@@ -3,7 +3,7 @@
 import control as ct
 import numpy as np
 import pytest
-from reference_dde import delay_breakpoints, paper_closed_loop, rk4_method_of_steps
+from reference_dde import paper_reference
 
 import dobc_control as dc
 from dobc_control.examples import fighter
@@ -23,11 +23,8 @@ def printed(models):
 def reference():
     """The paper's loop, written equation by equation in tests/reference_dde.py, by fixed-step
     RK4 with Hermite history and the delay's breakpoints on the grid (h = 1e-3)."""
-    loop = paper_closed_loop(tf=10.0)
     t_eval = np.linspace(0.0, 10.0, 501)
-    breaks = delay_breakpoints(loop.tau, 0.0, 10.0, order=4)
-    _, z = rk4_method_of_steps(loop.rhs, loop.t_span, loop.z0, loop.tau, 1e-3, t_eval, breaks)
-    return t_eval, z
+    return t_eval, paper_reference(t_eval, 1e-3)
 
 
 @pytest.mark.parametrize(
