@@ -172,6 +172,11 @@ class ClosedLoopRHS(LinearRHS):
         self._M = np.zeros((N, 2 * N))
         self._M[:, :N] = loop.M0
         self._M[:, N : N + n] = loop.M1
+        # [A | A_d | c] of stage_joint: the constant part, and for an F(t) that is a sum of
+        # sinusoids the matrix of each term, so that all stage times take one product
+        self._M_joint = np.zeros((N, 2 * N + 1))
+        self._M_joint[:, : 2 * N] = self._M
+        self._terms = _sinusoid_expansion(loop.F, self._G, N)
 
     def __call__(self, t: float, z: NDArray, z_delayed: NDArray) -> NDArray:
         loop = self.loop
@@ -207,6 +212,53 @@ class ClosedLoopRHS(LinearRHS):
         if self.disturbance is not None:
             c = np.array([self.disturbance(t) for t in times.tolist()]) @ self._BdT
         return A_Ad[..., :N], A_Ad[..., N:], c
+
+    def stage_joint(self, times: NDArray, out: NDArray) -> None:
+        r""":math:`[A(t_i) \mid A_d(t_i) \mid c(t_i)]` written into `out` (m, N, 2N + 1).
+
+        With :math:`F(t) = \sum_j \sin(\omega_j t + \phi_j) C_j` (the sinusoid forms of
+        :mod:`dobc_control.profiles`), :math:`[A \mid A_d](t) = [M_0 \mid M_1 P] + \sum_j
+        \sin(\omega_j t + \phi_j)\, G_j` with :math:`G_j` the coefficient matrices of
+        :math:`C_j`, built once: one sine evaluation and one product cover every stage time.
+        Other realisations go through :meth:`stage_matrices`.
+        """
+        if self._terms is None and self.loop.F is not None:
+            super().stage_joint(times, out)
+            return
+        m = times.size
+        if self._terms is None:
+            out[...] = self._M_joint
+        else:
+            omegas, phases, G_terms = self._terms
+            trig = np.sin(np.multiply.outer(times, omegas) + phases)
+            np.matmul(trig, G_terms, out=out.reshape(m, -1))
+            out += self._M_joint
+        if self.disturbance is not None:
+            d = np.array([self.disturbance(t) for t in times.tolist()])
+            out[:, :, -1] = d @ self._BdT
+
+
+def _sinusoid_expansion(F: Any, G: NDArray, N: int) -> tuple[NDArray, NDArray, NDArray] | None:
+    r"""Frequencies, phases and joint coefficient matrices of :math:`F(t)` as a sum of sines.
+
+    ``F.sinusoid_terms()`` gives :math:`F(t) = \sum_k \cos(\omega_k t) C_k + \sin(\omega_k
+    t) S_k`; with :math:`\cos x = \sin(x + \pi/2)` each nonzero term is one sine. `G` maps the
+    flattened F to the flattened :math:`[A \mid A_d]` (shape (p r, 2 N^2)); the result's
+    matrices are laid out as :meth:`ClosedLoopRHS.stage_joint`'s rows, (J, N (2N + 1)).
+    ``None`` when F is not of that form.
+    """
+    sinusoid_terms = getattr(F, "sinusoid_terms", None)
+    if sinusoid_terms is None:
+        return None
+    omegas, coefficients = sinusoid_terms()
+    K = omegas.size
+    flat = np.asarray(coefficients, dtype=float).reshape(2 * K, -1)
+    keep = np.flatnonzero(np.any(flat != 0, axis=1))
+    omegas2 = np.concatenate([omegas, omegas])[keep].astype(float)
+    phases = np.concatenate([np.full(K, np.pi / 2), np.zeros(K)])[keep]
+    G_terms = np.zeros((keep.size, N, 2 * N + 1))
+    G_terms[:, :, : 2 * N] = (flat[keep] @ G).reshape(keep.size, N, 2 * N)
+    return omegas2, phases, G_terms.reshape(keep.size, -1)
 
 
 @dataclass(frozen=True)

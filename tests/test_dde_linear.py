@@ -222,6 +222,47 @@ def test_closed_loop_coefficients_equal_the_loop_term_by_term(loop):
         np.testing.assert_allclose(rhs(t, z[i], zd[i]), expected, atol=1e-12)
 
 
+@pytest.mark.parametrize(
+    "F",
+    [
+        None,
+        ConstantUncertainty(np.diag([0.5, -0.25, 1.0])),
+        SmoothRandomUncertainty((3, 3), seed=5),
+        PiecewiseConstantUncertainty((3, 3), seed=2, dwell=0.7),
+    ],
+    ids=["printed", "constant", "smooth", "piecewise"],
+)
+def test_joint_coefficients_equal_the_loop_term_by_term(loop, F):
+    """stage_joint's [A | A_d | c] (one sine product for the sinusoid forms of F, the general
+    route for the others) applied to [z; z_d; 1], against the loop written term by term."""
+    plant, exo, design = loop
+    if F is not None:
+        plant = plant.replace(F=F)
+    rhs = closed_loop(plant, exo, design).rhs()
+    times = np.array([0.0, 0.3, 1.1, 2.7, 4.0, 19.5])
+    joint = np.full((times.size, 9, 19), np.nan)
+    rhs.stage_joint(times, joint)
+    rng = np.random.default_rng(2)
+    for i, t in enumerate(times):
+        z, zd = rng.normal(size=9), rng.normal(size=9)
+        expected = _term_by_term(plant, exo, design, t, z, zd)
+        np.testing.assert_allclose(joint[i] @ np.r_[z, zd, 1.0], expected, atol=1e-12)
+
+
+def test_joint_coefficients_with_a_signal_and_without_uncertainty(loop):
+    plant, exo, design = loop
+    signal = lambda t: np.array([np.sin(1.5 * t), 0.2])  # noqa: E731
+    rhs = closed_loop(plant.replace(F=None), exo, design, exo_in_state=False).rhs(signal)
+    times = np.array([0.5, 2.0, 3.5])
+    joint = np.full((times.size, 6, 13), np.nan)
+    rhs.stage_joint(times, joint)
+    rng = np.random.default_rng(3)
+    for i, t in enumerate(times):
+        z, zd = rng.normal(size=6), rng.normal(size=6)
+        np.testing.assert_allclose(joint[i] @ np.r_[z, zd, 1.0], rhs(t, z, zd), atol=1e-12)
+        np.testing.assert_allclose(joint[i, :, -1], rhs(t, 0 * z, 0 * zd), atol=1e-12)
+
+
 def test_closed_loop_with_a_signal_and_without_uncertainty(loop):
     plant, exo, design = loop
     still = plant.replace(F=None)

@@ -288,7 +288,7 @@ class DenseHistory:
         -------
         ndarray, shape (m, n)
         """
-        if t_delayed.size <= 8:
+        if t_delayed.size <= 16:
             out = self._lookup_few(t_delayed.tolist(), overlap)
             if out is not None:
                 return out
@@ -324,8 +324,8 @@ class DenseHistory:
             raise self._too_old(min(delayed))
         # the power basis in one call: cheaper than running products in Python
         v = np.power.outer(ths, self._pow)
-        if kmin == max(ks):
-            return v @ self._c[kmin]
+        # one row at a time (not one product per piece), so that a value does not depend on
+        # the other arguments of the call
         return np.matmul(v[:, None, :], self._c[ks])[:, 0, :]
 
     def lookup_blocks(self, t_delayed: np.ndarray, blk: np.ndarray, overlap: bool) -> np.ndarray:

@@ -63,6 +63,29 @@ class LinearRHS:
         """
         raise NotImplementedError
 
+    def stage_joint(self, times: NDArray, out: NDArray) -> None:
+        r"""Write :math:`[A(t_i) \mid A_d(t_i) \mid c(t_i)]` of one trace and one delay into `out`.
+
+        The layout the stepper multiplies by :math:`[y_i;\ y_d;\ 1]`, one product per stage.
+        This default fills it from :meth:`stage_matrices`; a subclass that can write the
+        coefficients in place (one product for all the stage times) overrides it.
+
+        Parameters
+        ----------
+        times : ndarray, shape (m,)
+            Stage times of one step.
+        out : ndarray, shape (m, n, 2 n + 1)
+            Filled in place; its last column is ``c`` (zero without forcing).
+        """
+        A, A_d, c = self.stage_matrices(times)
+        n = out.shape[1]
+        out[:, :, :n] = A
+        out[:, :, n : 2 * n] = A_d
+        if c is None:
+            out[:, :, 2 * n] = 0.0
+        else:
+            out[:, :, 2 * n] = np.asarray(c).reshape(times.size, n)
+
     def __call__(self, t: float, y: NDArray, y_delayed: NDArray) -> NDArray:
         """``f(t, y, y_d)`` from :meth:`stage_matrices` at the single time ``t``.
 

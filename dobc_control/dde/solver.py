@@ -250,6 +250,14 @@ def solve_dde(
     constant zero delay is the ordinary differential equation ``y' = fun(t, y, y)`` and is
     integrated as such.
 
+    *Paired steps.*  Away from breakpoints and rejections, a step the controller would keep
+    or lengthen is followed by one of the same length (the next is then chosen as usual), in
+    every mode but batch mode and Radau IIA.  For a :class:`~dobc_control.dde.LinearRHS`
+    of one trace and one delay, the coefficients and delayed times of both steps of a pair
+    are evaluated in one call (and their delayed values in one lookup when they lie in the
+    stored solution), which saves about a third of the per-step cost; holding the step
+    costs a few per cent more steps.  A plain right-hand side takes the very same steps.
+
     Examples
     --------
     >>> import numpy as np

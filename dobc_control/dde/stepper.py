@@ -14,6 +14,10 @@ then a product per stage), or a plain right-hand side.  When a delay is shorter 
 step, the delayed time falls inside the step being taken: the step is then iterated on its
 own continuous extension until it stops changing (the "overlapping" case of RADAR5 and
 dde23), starting from the previous piece continued past its end.
+
+Steps go in pairs of equal length where the controller does not ask for a shorter one, so that
+the linear path of one trace evaluates the time-dependent terms of both steps of a pair at once
+(:meth:`RungeKuttaDDE._attempt_joint`).
 """
 
 from __future__ import annotations
@@ -128,6 +132,9 @@ class RungeKuttaDDE:
         self._nonfinite_at: float | None = None
         self._err_old = 1e-4
         self._slot_filled = False
+        # paired steps (see _next_step_size): for single traces of the explicit pairs
+        self._pairs = not (setup.batch or setup.method.implicit)
+        self._held = False
         if self._zero_ode:
             self._stages = self._stages_ode
         elif isinstance(fun, LinearRHS):
@@ -295,8 +302,16 @@ class RungeKuttaDDE:
             )
 
         if not (batch or self._several):
-            # the joint coefficients [A | A_d | c] of each node act on [y_stage; y_d; 1]
-            self._J = J = np.zeros((m, n, 2 * n + 1))
+            # the joint coefficients [A | A_d | c] of each node act on [y_stage; y_d; 1]; rows
+            # m.. hold the next step's, prefetched (see _attempt_joint)
+            self._stage_joint = setup.fun.stage_joint
+            self._J2 = np.zeros((2 * m, n, 2 * n + 1))
+            self._J, self._J_next = J, _ = self._J2[:m], self._J2[m:]
+            self._times2 = np.empty(2 * m)
+            self._yd_next = np.empty((m, n))
+            self._next: tuple[float, float, np.ndarray, bool] | None = None
+            if not setup.method.implicit:  # Radau IIA has its own attempt
+                self._attempt = self._attempt_joint
             self._X = X = np.zeros((m, 2 * n + 1))
             X[:, 2 * n] = 1.0
             self._J_node = list(J)
@@ -388,17 +403,76 @@ class RungeKuttaDDE:
             self.nfev += self._s
             self._slot_filled = False
             converged = True
-        # error scale atol + rtol * max(|y|, |y_new|), as in scipy
+        sc_new, err = self._error(y_new)
+        return y_new, sc_new, err, converged
+
+    def _attempt_joint(
+        self, t: float, h: float, t_new: float
+    ) -> tuple[np.ndarray, np.ndarray, float, bool]:
+        """:meth:`_attempt` of a :class:`LinearRHS` of one trace and one delay.
+
+        The coefficients and delayed times are evaluated for this step and, in the same calls,
+        for the next one if it is as long (which :meth:`_next_step_size` makes every other
+        step); so are the delayed values when the next step's all lie in the stored solution.
+        The next step then only copies them.  The numbers are those of the plain evaluation.
+        """
+        np.multiply(self._base1, h, out=self._W1)
+        times, m = self._times, self._m_nodes
+        ahead = self._next
+        self._next = None
+        hit = ahead is not None and ahead[0] == t and ahead[1] == h
+        if hit:
+            _, _, t_delayed, ready = ahead
+            self._J[...] = self._J_next
+            times[...] = self._times2[m:]
+        else:
+            times2 = self._times2
+            np.multiply(self._nodes, h, out=times)
+            np.add(times, t_new, out=times2[m:])
+            times += t
+            times2[:m] = times
+            delayed2 = self._delays.delayed_times(times2)
+            self._stage_joint(times2, self._J2)
+            t_delayed, next_delayed = delayed2[:m], delayed2[m:]
+            # ready: the delayed values of both steps lie in the stored solution
+            ready = bool(delayed2.max() <= t)
+            if ready:
+                values = self.history.lookup(delayed2, False)
+                self._X_delayed[...] = values[:m]
+                self._yd_next[...] = values[m:]
+            self._next = (t_new, h, next_delayed, ready)
+        if ready:
+            overlap = False
+            if hit:
+                self._X_delayed[...] = self._yd_next
+        else:
+            latest = t_delayed.max()
+            if latest != latest:
+                clamp_delayed_times(t_delayed, times)
+            overlap = latest > t
+            if overlap:
+                t_delayed = clamp_delayed_times(t_delayed, times)
+        if overlap:
+            y_new, converged = self._iterate(t, h, t_new, t_delayed)
+        else:
+            y_new = self._stages(t, h, t_new, None if ready else t_delayed, False, 1, True)
+            self.nfev += self._s
+            self._slot_filled = False
+            converged = True
+        sc_new, err = self._error(y_new)
+        return y_new, sc_new, err, converged
+
+    def _error(self, y_new: np.ndarray) -> tuple[np.ndarray, float]:
+        """Error scale ``atol + rtol |y_new|`` and the error norm on ``atol + rtol max(|y|,
+        |y_new|)``, as in scipy."""
         sc_new = np.abs(y_new)
         sc_new *= self._rtol
         sc_new += self._atol
         if self._fixed_step is not None:
-            err = 0.0 if math.isfinite(float(sc_new.max())) else math.nan
-        else:
-            ev = np.dot(self._w_err, self._Z)
-            ev /= np.maximum(self._sc, sc_new)
-            err = self._rms(ev)
-        return y_new, sc_new, err, converged
+            return sc_new, 0.0 if math.isfinite(float(sc_new.max())) else math.nan
+        ev = np.dot(self._w_err, self._Z)
+        ev /= np.maximum(self._sc, sc_new)
+        return sc_new, self._rms(ev)
 
     def _iterate(
         self, t: float, h: float, t_new: float, t_delayed: np.ndarray
@@ -517,18 +591,12 @@ class RungeKuttaDDE:
     def _stages_linear_joint(self, t, h, t_new, t_delayed, overlap, i_start, first) -> np.ndarray:
         """A :class:`LinearRHS` of one trace and one delay: one product per stage.
 
-        The coefficients ``[A | A_d | c]`` of every node are laid side by side on the first
-        pass, so that a stage is the single product with ``[y_i; y_d(t_i - tau); 1]``; later
-        passes of an overlapping step only refresh the delayed values.
+        The coefficients ``[A | A_d | c]`` of every node, laid side by side by
+        :meth:`_attempt_joint`, make a stage the single product with
+        ``[y_i; y_d(t_i - tau); 1]``; passes of an overlapping step refresh the delayed values.
         """
-        if first:
-            A_st, Ad_st, c_st = self._stage_matrices(self._times)
-            n, J = self._n, self._J
-            J[:, :, :n] = A_st
-            J[:, :, n : 2 * n] = Ad_st
-            if c_st is not None:
-                J[:, :, 2 * n] = c_st.reshape(self._m_nodes, n)
-        self._X_delayed[...] = self._delayed_values(t_delayed, overlap)
+        if t_delayed is not None:  # else _attempt_joint has filled them
+            self._X_delayed[...] = self._delayed_values(t_delayed, overlap)
         K, w_st, z_st, sidx = self._K, self._w_st, self._z_st, self._sidx
         J_node, X_node, X_state = self._J_node, self._X_node, self._X_state
         s = self._s
@@ -579,7 +647,13 @@ class RungeKuttaDDE:
                 factor = min(1.0, factor)
             self._err_old = max(err, 1e-4)
             h_next = h * factor
-            if on_stop and h_next < h_natural:
+            # steps go in pairs of equal length unless the controller asks for a shorter one,
+            # so that one evaluation of the time-dependent terms serves both
+            hold = self._pairs and not (self._held or rejected or on_stop) and h_next >= h
+            self._held = hold
+            if hold:
+                h_next = h
+            elif on_stop and h_next < h_natural:
                 # a step shortened to land on a breakpoint says little about the next one
                 h_next = min(h_natural, max(h_next, 0.2 * h_natural))
             self.h = min(h_next, self._max_step)
