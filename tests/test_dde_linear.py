@@ -101,6 +101,35 @@ def test_linear_path_takes_the_same_steps_as_the_plain_call():
     np.testing.assert_allclose(fast.y, plain.y, rtol=0, atol=1e-12)
 
 
+def test_prefetched_steps_are_the_plain_steps_in_pairs(loop):
+    """The paper's loop by the joint path (the second step of a pair reuses coefficients,
+    delayed times and delayed values evaluated by the first) against the same loop as a plain
+    function, step by step: the same steps and values (to round-off); and the steps do come in
+    pairs of equal length."""
+    plant, exo, design = loop
+    rhs = closed_loop(plant, exo, design).rhs()
+    z0 = np.concatenate([fighter.X0, fighter.XI0, fighter.XI_HAT0 + fighter.L_PRINTED @ fighter.X0])
+    steps = {"fast": [], "plain": []}
+    runs = {}
+    for key, fun in (("fast", rhs), ("plain", lambda t, z, zd: rhs(t, z, zd))):
+        runs[key] = solve_dde(
+            fun, (0.0, 20.0), z0, plant.tau, method="TSIT5", rtol=1e-6, atol=1e-9,
+            tau_max=plant.tau_max, t_eval=np.linspace(0.0, 20.0, 201),
+            on_step=lambda t_old, t_new, _k=key: steps[_k].append((t_old, t_new)),
+        )  # fmt: skip
+    # the two evaluate f in different orders: their round-off, fed back through the step size
+    # controller, moves the later step times by parts in 1e9
+    assert len(steps["fast"]) == len(steps["plain"])
+    assert runs["fast"].nfev == runs["plain"].nfev
+    np.testing.assert_allclose(steps["fast"], steps["plain"], rtol=1e-7, atol=0)
+    assert runs["fast"].nfixed_point > 0  # the delay vanishes: some steps overlap it
+    np.testing.assert_allclose(runs["fast"].y, runs["plain"].y, rtol=0, atol=1e-9)
+    assert np.abs(runs["fast"].y).max() > 0.1  # the tolerance is small against the signals
+    lengths = np.diff(np.array(steps["fast"]), axis=1)[:, 0]
+    repeated = np.mean(lengths[1:] == lengths[:-1])
+    assert 0.3 < repeated <= 0.5 + 1e-9  # about every other step repeats the one before
+
+
 class Paul(LinearRHS):
     """x' = -x(t - 1) with constant coefficients: A and A_d as single matrices, no forcing."""
 

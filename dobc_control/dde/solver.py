@@ -255,7 +255,7 @@ def solve_dde(
     every mode but batch mode and Radau IIA.  For a :class:`~dobc_control.dde.LinearRHS`
     of one trace and one delay, the coefficients and delayed times of both steps of a pair
     are evaluated in one call (and their delayed values in one lookup when they lie in the
-    stored solution), which saves about a third of the per-step cost; holding the step
+    stored solution), which saved an eighth of the run on the paper's loop; holding the step
     costs a few per cent more steps.  A plain right-hand side takes the very same steps.
 
     Examples
