@@ -15,6 +15,7 @@ from __future__ import annotations
 import functools
 import html
 import math
+import numbers
 import time
 import warnings
 from collections.abc import Callable, Iterator, Mapping
@@ -26,7 +27,7 @@ import control as ct
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ._validation import as_matrix, positive_number, require_model
+from ._validation import as_matrix, finite_number, positive_number, require_model
 from .exceptions import InfeasibleLMIError, ModelTypeError, SlowObserverWarning
 from .lmi.certificate import CertificateReport, check_certificate
 from .lmi.data import Theorem1Data, check_alpha
@@ -1130,10 +1131,13 @@ def _decay_argument(observer_decay: Any) -> float:
 
 
 def _number(value: Any, name: str, expected: str, ok: Callable[[float], bool]) -> float:
-    """`value` as a finite float satisfying `ok`, or a ValueError naming the argument."""
+    """`value` as a finite float satisfying `ok`, or a ValueError naming the argument.
+
+    A number, as :func:`~dobc_control._validation.finite_number` takes it: a numeric string
+    or a bool is refused like any other non-number."""
     try:
-        number = float(value)
-    except (TypeError, ValueError):
+        number = finite_number(value, name)
+    except ValueError:
         number = math.nan
     if not (math.isfinite(number) and ok(number)):
         raise ValueError(f"{name} must be {expected}; got {value!r}")
@@ -1141,13 +1145,11 @@ def _number(value: Any, name: str, expected: str, ok: Callable[[float], bool]) -
 
 
 def _memory_limit(memory_limit: Any) -> float:
-    try:
-        limit = float(memory_limit)
-    except (TypeError, ValueError):
-        limit = math.nan
-    if not (limit > 0):
+    """A positive number of bytes (``math.inf`` switches the size guard off)."""
+    is_real = isinstance(memory_limit, numbers.Real) and not isinstance(memory_limit, bool)
+    if not (is_real and float(memory_limit) > 0):
         raise ValueError(f"memory_limit must be a positive number of bytes; got {memory_limit!r}")
-    return limit
+    return float(memory_limit)
 
 
 def _delayed_label(label: str) -> str:

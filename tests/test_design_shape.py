@@ -97,6 +97,8 @@ def test_raw_matrix_form_requires_tau_rate():
         ({"observer_decay": None}, "observer_decay must be 'auto' or a number"),
         ({"memory_limit": 0}, "memory_limit must be a positive number of bytes"),
         ({"memory_limit": "4G"}, "memory_limit must be a positive number of bytes"),
+        ({"memory_limit": "4e9"}, "memory_limit must be a positive number of bytes"),
+        ({"memory_limit": True}, "memory_limit must be a positive number of bytes"),
     ],
 )
 def test_new_keyword_messages(models, kwargs, pattern):
