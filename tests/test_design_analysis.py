@@ -58,3 +58,18 @@ def test_printed_gains_and_bad_input(case):
         dc.analyse_design(plant, exo, printed, robustness=True)
     with pytest.raises(ValueError, match="design must be a ControllerObserver"):
         dc.analyse_design(plant, exo, fighter.K_PRINTED)
+
+
+def test_robustness_of_a_plant_without_uncertainty():
+    """No uncertainty structure: no uncertainty margin, but the delay-rate margin, which the
+    certificate's own rate (the plant's tau_rate) lies within."""
+    plant = fighter.plant()
+    nominal = dc.UncertainDelaySystem(
+        plant.A, plant.B, Ad=plant.Ad, tau=plant.tau, tau_max=plant.tau_max, tau_rate=plant.tau_rate
+    )
+    exo = fighter.exosystem()
+    design = dc.dobc_design(nominal, exo, observer_decay=0.0)
+    analysis = dc.analyse_design(nominal, exo, design, robustness=True)
+    assert analysis.uncertainty_margin is None
+    assert analysis.delay_rate_margin.value >= plant.tau_rate
+    assert "margin of (14)" in str(analysis)

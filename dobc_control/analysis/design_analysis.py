@@ -45,7 +45,8 @@ class DesignAnalysis:
         Eigenvalues of W + L B V, the observer error's dynamics (10).
     uncertainty_margin, delay_rate_margin : MarginResult or None
         The largest uncertainty scale and delay-rate bound at which (14) stays feasible (when
-        asked for with ``robustness=True``).
+        asked for with ``robustness=True``; no uncertainty margin for a plant without
+        uncertainty).
     """
 
     tau: float
@@ -94,7 +95,8 @@ def analyse_design(
         How many rightmost roots.
     robustness : bool
         Also bisect for the uncertainty and delay-rate margins of (14) at ``design.alpha``
-        (some 30 LMI solves).
+        (some 30 LMI solves); a plant without an uncertainty structure gets the delay-rate
+        margin only.
 
     Returns
     -------
@@ -115,6 +117,7 @@ def analyse_design(
     if robustness:
         if design.alpha is None:
             raise ValueError("robustness margins need a design from dobc_design (with alpha)")
-        analysis.uncertainty_margin = uncertainty_margin(plant, exo, alpha=design.alpha)
+        if plant.Dunc.size:  # without an uncertainty structure there is nothing to scale
+            analysis.uncertainty_margin = uncertainty_margin(plant, exo, alpha=design.alpha)
         analysis.delay_rate_margin = delay_rate_margin(plant, exo, alpha=design.alpha)
     return analysis
