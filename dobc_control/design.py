@@ -28,7 +28,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from ._validation import as_matrix, finite_number, positive_number, require_model
-from .exceptions import InfeasibleLMIError, ModelTypeError, SlowObserverWarning
+from .exceptions import InfeasibleLMIError, ModelTypeError, SlowObserverWarning, warn_user
 from .lmi.certificate import CertificateReport, check_certificate
 from .lmi.data import Theorem1Data, check_alpha
 from .lmi.delay_dependent_dobc import build_delay_dependent_problem, delay_dependent_size
@@ -1061,13 +1061,12 @@ def _warn_if_slow_observer(design: ControllerObserver) -> None:
     loop = design.solver["loop_abscissa"]
     observer = float(np.max(np.linalg.eigvals(design.observer.A).real))
     if loop < 0 and observer > loop / SLOW_OBSERVER_RATIO:
-        warnings.warn(
+        warn_user(
             f"the observer's slowest mode (max Re eig(W + L B V) = {observer:.3g}) is more than "
             f"{SLOW_OBSERVER_RATIO:g} times slower than the nominal loop's (max Re eig(A + Ad + "
             f"B K) = {loop:.3g}): the estimate d_hat converges on a time scale of "
             f"{-1 / observer if observer < 0 else math.inf:.3g} s; pass a larger observer_decay",
             SlowObserverWarning,
-            stacklevel=3,
         )
 
 

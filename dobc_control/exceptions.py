@@ -1,8 +1,28 @@
-"""The library's own exceptions."""
+"""The library's own exceptions, and how its warnings reach the user."""
 
 from __future__ import annotations
 
+import os
+import sys
+import warnings
+
 __all__ = ["DesignError", "InfeasibleLMIError", "ModelTypeError", "SlowObserverWarning"]
+
+_PACKAGE_DIR = os.path.dirname(os.path.abspath(__file__)) + os.sep
+
+
+def warn_user(message: str, category: type[Warning]) -> None:
+    """:func:`warnings.warn` attributed to the first caller outside this package.
+
+    However deep inside the package the warning is raised, its file and line are the user's
+    call (a notebook cell, a script), which is what the filters and the shown location mean.
+    """
+    frame = sys._getframe(1)  # the function that warns; stacklevel 1 would be this one
+    level = 2
+    while frame is not None and frame.f_code.co_filename.startswith(_PACKAGE_DIR):
+        frame = frame.f_back
+        level += 1
+    warnings.warn(message, category, stacklevel=level)
 
 
 class DesignError(Exception):

@@ -26,6 +26,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from ._validation import require_model
+from .exceptions import warn_user
 from .profiles import profile_at
 from .systems import UncertainDelaySystem
 
@@ -235,7 +236,7 @@ class RealisationChecker:
         self._violations[bound] = RealisationViolation(bound, float(t), float(value), text)
         if self.strict:
             raise RealisationError(text)
-        warnings.warn(text, RealisationWarning, stacklevel=4)
+        warn_user(text, RealisationWarning)
 
 
 def _first(bad: NDArray) -> int | None:

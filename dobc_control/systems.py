@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import difflib
 import html
-import warnings
 from collections.abc import Callable, Sequence
 from typing import Any
 
@@ -20,6 +19,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from ._validation import as_matrix, as_vector, finite_number, positive_int, require_model
+from .exceptions import warn_user
 
 __all__ = [
     "ExosystemDisturbance",
@@ -307,12 +307,11 @@ class ExosystemDisturbance(PicklableStateSpace):
         kwargs.setdefault("states", [f"xi[{i}]" for i in range(q)])
         growing = np.linalg.eigvals(W).real if q else np.array([])
         if np.any(growing > 1e-9):
-            warnings.warn(
+            warn_user(
                 f"W has eigenvalues with positive real part (max {growing.max():.3g}); the paper "
                 "assumes a neutrally stable exosystem (6), and the observer error bound does not "
                 "cover a growing disturbance",
                 ExosystemWarning,
-                stacklevel=2,
             )
         # python-control 0.10.2 reshapes an empty (1, 0) matrix to (0, 0), which refuses one
         # output (or one state) without inputs. Build with one placeholder input, then drop it.

@@ -225,8 +225,9 @@ def test_auto_observer_decay_gives_an_observer_on_the_loops_time_scale(models, d
 
 
 def test_a_slow_observer_is_warned_about(models):
-    with pytest.warns(dc.SlowObserverWarning, match="more than 10 times slower"):
+    with pytest.warns(dc.SlowObserverWarning, match="more than 10 times slower") as record:
         slow = dc.dobc_design(*models, observer_decay=0.0)
+    assert record[0].filename == __file__  # the user's call, not the package's inside
     plant, exo = models
     observer_slowest = np.max(np.linalg.eigvals(exo.W + slow.L @ plant.B @ exo.V).real)
     loop_slowest = np.max(np.linalg.eigvals(plant.A + plant.Ad + plant.B @ slow.K).real)

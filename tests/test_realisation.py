@@ -130,6 +130,18 @@ def test_simulate_warns_or_raises_with_the_time(models, printed, case):
         dc.simulate(plant, models[1], printed, 125.0, strict=True, **initial)
 
 
+def test_warnings_point_at_the_callers_line(models, printed):
+    """However deep in the package a warning is raised, it names the user's own call: the
+    filters and the shown location mean that line (here, this file)."""
+    plant = models[0].replace(**CASES["F-norm"][0])
+    with pytest.warns(dc.RealisationWarning) as record:
+        dc.simulate(plant, models[1], printed, 125.0, x0=fighter.X0, xi0=fighter.XI0)
+    with pytest.warns(dc.ExosystemWarning) as grown:
+        dc.ExosystemDisturbance([[0.1]], [[1.0]])
+    for warning in (record[0], grown[0]):
+        assert warning.filename == __file__
+
+
 def test_simulate_grid_is_no_coarser_than_the_output(models):
     """simulate's own driver: a jump lasting 0.02 s between two 0.05 s grid points is caught
     when the output grid is finer (the check's grid follows the output spacing), missed
