@@ -523,7 +523,10 @@ def dobc_design(
     synthesis = _Synthesis.from_arguments(
         method, plant, decay_rate=decay_rate, gain_bound=gain_bound, unknown_rate=unknown_rate
     )
-    synthesis.size(data, observer_decay=auto or decay > 0).check(_memory_limit(memory_limit))
+    border = 0 if performance is None else performance.nw + performance.nz
+    synthesis.size(data, observer_decay=auto or decay > 0, border=border).check(
+        _memory_limit(memory_limit)
+    )
     solve = synthesis.solver(data, solver=solver, bound=bound, options=dict(solver_options or {}))
     point = alpha if synthesis.method == "theorem1" else scalars
     if isinstance(point, str) and point != "search":
@@ -778,15 +781,28 @@ class _Synthesis:
             raise ValueError(f"scalars must be (epsilon, rho) > 0 or 'search'; got {point!r}")
         return values
 
-    def size(self, data: Theorem1Data, *, observer_decay: bool):
-        """The LMI's size before it is built (for the memory guard)."""
+    def size(self, data: Theorem1Data, *, observer_decay: bool, border: int = 0):
+        """The LMI's size before it is built (for the memory guard).
+
+        `border` is the number of w and z channels of an H-infinity performance: (H7) adds
+        the main LMI bordered by them as one more PSD constraint, and gamma.
+        """
         if self.method == "theorem1":
-            return theorem1_size(data, observer_decay=float(observer_decay))
-        return delay_dependent_size(
-            data,
-            known_rate=self.tau_rate is not None,
-            gain_bound=self.gain_bound is not None,
-            observer_decay=observer_decay,
+            size = theorem1_size(data, observer_decay=float(observer_decay))
+        else:
+            size = delay_dependent_size(
+                data,
+                known_rate=self.tau_rate is not None,
+                gain_bound=self.gain_bound is not None,
+                observer_decay=observer_decay,
+            )
+        if not border:
+            return size
+        return replace(
+            size,
+            psd_orders=(*size.psd_orders, size.psd_orders[0] + border),
+            unknowns=size.unknowns + 1,
+            other_rows=size.other_rows + 2,
         )
 
     def solver(self, data: Theorem1Data, **solve_kw: Any) -> Solve:

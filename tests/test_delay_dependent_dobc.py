@@ -235,3 +235,34 @@ def test_check_refuses_a_perturbed_certificate():
         check_delay_dependent_certificate(
             Theorem1Data.from_models(plant, exo), (1.0, 1.0), {}, tau_max=1.0, tau_rate=0.2
         )
+
+
+@pytest.mark.parametrize(
+    ("uncertain", "known_rate", "gain_bound", "observer_decay"),
+    [(True, True, False, False), (False, False, True, True), (True, False, False, True)],
+)
+def test_size_estimate_counts_the_model_picos_builds(
+    uncertain, known_rate, gain_bound, observer_decay
+):
+    """delay_dependent_size, from block sizes alone, against the PICOS model's own counts."""
+    from dobc_control.lmi.delay_dependent_dobc import delay_dependent_size
+
+    plant, exo = classic_models()
+    if uncertain:
+        plant = plant.replace(Dunc=np.eye(2), E1=0.1 * np.eye(2), E2=0.1 * np.eye(2))
+    data = Theorem1Data.from_models(plant, exo)
+    size = delay_dependent_size(
+        data, known_rate=known_rate, gain_bound=gain_bound, observer_decay=observer_decay
+    )
+    model = build_delay_dependent_problem(
+        data,
+        (1.0, 1.0),
+        tau_max=1.0,
+        tau_rate=0.2 if known_rate else None,
+        gain_bound=50.0 if gain_bound else None,
+        observer_decay=0.5 if observer_decay else 0.0,
+    )
+    assert size.psd_order == model.lmi.shape[0]
+    lmis = [c for c in model.problem.constraints.values() if "LMI" in type(c).__name__]
+    assert sorted(size.psd_orders) == sorted(c.size[0] for c in lmis)
+    assert size.unknowns == sum(v.dim for v in model.unknowns.values())

@@ -18,7 +18,7 @@ from dobc_control.exceptions import InfeasibleLMIError
 from dobc_control.lmi.certificate import check_certificate
 from dobc_control.lmi.data import Theorem1Data
 from dobc_control.lmi.delay_dependent_dobc import build_delay_dependent_problem
-from dobc_control.lmi.hinf import solve_hinf
+from dobc_control.lmi.hinf import build_hinf_problem, solve_hinf
 from dobc_control.lmi.hinf_check import (
     certified_gamma,
     check_hinf_certificate,
@@ -377,6 +377,35 @@ def test_design_refuses_bad_performance_arguments(kwargs, match):
 
 
 # -- simulate(..., w=...) --------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("method", ["theorem1", "delay-dependent"])
+def test_size_guard_counts_the_bordered_lmi(method):
+    """The memory guard's estimate of a composite design, from block sizes alone, against the
+    PSD constraints and unknowns of the PICOS model (H7)/(H9) builds; and a limit between the
+    plain and the composite estimates refuses only the composite design."""
+    from dobc_control.design import _Synthesis
+
+    plant, exo = small_plant(), dc.ExosystemDisturbance.harmonic(1.0)
+    data = Theorem1Data.from_models(plant, exo)
+    perf = PERFORMANCE.for_models(plant, exo)
+    synthesis = _Synthesis.from_arguments(
+        method, plant, decay_rate=0.0, gain_bound=None, unknown_rate=False
+    )
+    point = ALPHA if method == "theorem1" else (1.0, 1.0)
+    extra = {} if method == "theorem1" else {"tau_max": plant.tau_max, "tau_rate": plant.tau_rate}
+    built = build_hinf_problem(data, point, perf, method=method, **extra)
+    lmis = [c for c in built.problem.constraints.values() if "LMI" in type(c).__name__]
+    size = synthesis.size(data, observer_decay=False, border=perf.nw + perf.nz)
+    assert sorted(size.psd_orders) == sorted(c.size[0] for c in lmis)
+    # the inner LMI's unknowns (as theorem1_size counts them), and gamma
+    assert size.unknowns == sum(v.dim for v in built.inner.unknowns.values()) + 1
+    plain = synthesis.size(data, observer_decay=False)
+    limit = (plain.memory + size.memory) / 2
+    kw = {"observer_decay": 0.0, "memory_limit": limit, "method": method}
+    with pytest.raises(dc.DesignError, match="too large to solve here"):
+        dc.dobc_design(plant, exo, performance=PERFORMANCE, **kw)
+    assert dc.dobc_design(plant, exo, **kw).report.feasible
 
 
 def test_simulate_with_w_matches_the_loop_written_from_the_model(composite_design):

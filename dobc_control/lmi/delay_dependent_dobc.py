@@ -66,12 +66,13 @@ def delay_dependent_size(
 ) -> SDPSize:
     """The size of the problem :func:`build_delay_dependent_problem` would build, unbuilt.
 
-    The matrix of (S11) has order 5n + q (+ p + r with the uncertainty rows); (S5) adds the
+    The matrix of (S11) has order 4n + q (rows x, e, x(t - tau), x(t - h), xdot), + p + r with
+    the uncertainty rows pi_hat and E; (S5) adds the
     PSD constraints of P2, R_bar, Z_bar, the 2n matrix (S7), X (and Q_bar), (S13) one of order
     m + n, the observer's decay one of order q.
     """
     n, m, q, p, r = data.sizes
-    order = 5 * n + q + (p + r if data.has_uncertainty else 0)
+    order = 4 * n + q + (p + r if data.has_uncertainty else 0)
     psd = [order, q, n, n, 2 * n, n] + [n] * known_rate + [m + n] * gain_bound
     psd += [q] * observer_decay
     shapes = [(n, n, True), (q, q, True), (q, n, False), (m, n, False)]
