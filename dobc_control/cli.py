@@ -147,14 +147,25 @@ def run_case(
     units: Sequence[str] | None = None,
 ) -> dict[str, Any]:
     """Design, check and (optionally) simulate one case; write its figures; return its report."""
-    step("solving LMI (H7)" if design_kwargs.get("performance") else "solving LMI (14)")
+    theorem1 = design_kwargs.get("method", "theorem1") == "theorem1"
+    lmi = ("(H7)" if theorem1 else "(H9)") if design_kwargs.get("performance") else _LMI[theorem1]
+    step(f"solving LMI {lmi}")
     start = time.perf_counter()
     design = dobc_design(plant, exo, **design_kwargs)
     design_time = time.perf_counter() - start
-    check = verify_certificate(plant, exo, design.certificate, design.alpha)
+    # (14) is checked again from the certificate alone; (S11)'s check is the design's own
+    # numpy report (dobc_control.lmi.delay_dependent_dobc_check)
+    check = (
+        verify_certificate(plant, exo, design.certificate, design.alpha)
+        if theorem1
+        else design.report
+    )
     report: dict[str, Any] = {
         "plant": plant.name,
-        "alpha": list(design.alpha),
+        "method": design.method,
+        "lmi": _LMI[theorem1],
+        "alpha": None if design.alpha is None else list(design.alpha),
+        "scalars": None if design.scalars is None else list(design.scalars),
         "observer_decay": design.observer_decay,
         "K": design.K.tolist(),
         "L": design.L.tolist(),
@@ -175,7 +186,8 @@ def run_case(
         report["solver"]["alpha_search_solves"] = design.solver["search"]["solves"]
     step("roots, delay margin and margins of (14)")
     # Without the structure (3) there is no uncertainty to scale, hence no margins to bisect.
-    analysis = analyse_design(plant, exo, design, robustness=plant.has_uncertainty)
+    # The margins bisect (14) at the design's alpha, so a delay-dependent design has none.
+    analysis = analyse_design(plant, exo, design, robustness=plant.has_uncertainty and theorem1)
     report["analysis"] = _analysis_summary(analysis)
     if simulation:
         report.update(_simulate_case(plant, exo, design, simulation, out, step, units))
@@ -303,12 +315,16 @@ def _analysis_summary(analysis) -> dict[str, Any]:
     return summary
 
 
+# The LMI a design certifies, by whether it is Theorem 1's (else the delay-dependent (S11)).
+_LMI = {True: "(14)", False: "(S11)"}
+
+
 def _certificate_summary(report) -> dict[str, Any]:
     return {
         "feasible": report.feasible,
         "max_eig": report.max_eig,
         "min_eig": report.positive,
-        "block_max_eig": report.block_max_eig,
+        "block_max_eig": getattr(report, "block_max_eig", None),
         "violated_blocks": report.violated_blocks,
     }
 
@@ -344,10 +360,18 @@ def _strict_json(value: Any) -> Any:
 
 
 def _print_summary(report: dict[str, Any]) -> None:
+    lmi = report["lmi"]
     rows = [
-        ("alpha", ", ".join(f"{a:g}" for a in report["alpha"])),
-        ("max eig of (14)", f"{report['max_eig']:+.4f}  (numpy, largest eigenvalue)"),
-        ("certificate", "satisfies (14)" if report["certificate"]["feasible"] else "VIOLATES (14)"),
+        (
+            ("alpha", ", ".join(f"{a:g}" for a in report["alpha"]))
+            if report["alpha"] is not None
+            else ("(epsilon, rho)", ", ".join(f"{a:g}" for a in report["scalars"]))
+        ),
+        (f"max eig of {lmi}", f"{report['max_eig']:+.4f}  (numpy, largest eigenvalue)"),
+        (
+            "certificate",
+            f"satisfies {lmi}" if report["certificate"]["feasible"] else f"VIOLATES {lmi}",
+        ),
         *(
             [("gamma", f"{report['gamma']:.6g}  (certified ||z||_2 / ||w||_2 bound, numpy)")]
             if "gamma" in report

@@ -28,6 +28,10 @@ Format (every table but ``[plant]`` and ``[exosystem]`` is optional)::
     observer_decay = "auto"       # or a decay rate beta >= 0 (0: LMI (14) alone)
     solver = "clarabel"
     bound = 1e4
+    method = "theorem1"            # or "delay-dependent" (LMI (S11), for tau <= tau_max), with
+    scalars = "search"             #   its (epsilon, rho) = [1.0, 1.0] or "search",
+    decay_rate = 0.0               #   a certified decay rate, a bound on ||K|| (gain_bound),
+    unknown_rate = false           #   and unknown_rate = true to drop tau_rate
 
     [performance]                  # optional: the composite DOBC + H-infinity design
     Bw = [[1], [0]]                # n x nw: how the unmodelled w enters x
@@ -56,6 +60,7 @@ from typing import Any
 
 import numpy as np
 
+from .design import METHODS
 from .performance import HinfPerformance
 from .profiles import ConstantUncertainty, SinusoidalDelay, diagonal_from_sequences
 from .systems import ExosystemDisturbance, UncertainDelaySystem
@@ -96,7 +101,17 @@ _PLANT_KEYS = {
     "inputs",
     "name",
 }
-_DESIGN_KEYS = {"alpha", "observer_decay", "solver", "bound"}
+_DESIGN_KEYS = {
+    "alpha",
+    "observer_decay",
+    "solver",
+    "bound",
+    "method",
+    "scalars",
+    "decay_rate",
+    "gain_bound",
+    "unknown_rate",
+}
 _SIM_KEYS = {"T", "x0", "xi0", "d0", "dhat0", "xi_hat0", "rtol", "atol", "delay", "uncertainty"}
 
 
@@ -326,10 +341,39 @@ def _design_kwargs(table: dict) -> dict[str, Any]:
     value = _number(table, "bound", "design")
     if value is not None:
         kwargs["bound"] = value
-    if "solver" in table:
-        if not isinstance(table["solver"], str):
-            raise SpecError("spec: design.solver must be a string")
-        kwargs["solver"] = table["solver"]
+    for key in ("solver", "method"):
+        if key in table:
+            if not isinstance(table[key], str):
+                raise SpecError(f"spec: design.{key} must be a string")
+            kwargs[key] = table[key]
+    if kwargs.get("method", METHODS[0]) not in METHODS:
+        raise SpecError(
+            f"spec: design.method must be one of {', '.join(map(repr, METHODS))}; got "
+            f"{kwargs['method']!r}"
+        )
+    if "scalars" in table:
+        if table["scalars"] == "search":
+            kwargs["scalars"] = "search"
+        else:
+            values = _vector(table, "scalars", "design")
+            if values is None or values.size != 2 or np.any(values <= 0):
+                raise SpecError(
+                    "spec: design.scalars must be two positive numbers (epsilon, rho) or 'search'"
+                )
+            kwargs["scalars"] = tuple(values)
+    for key, expected, ok in (
+        ("decay_rate", "a number >= 0", lambda v: v >= 0),
+        ("gain_bound", "a number > 0", lambda v: v > 0),
+    ):
+        value = _number(table, key, "design")
+        if value is not None:
+            if not ok(value):
+                raise SpecError(f"spec: design.{key} must be {expected}; got {value!r}")
+            kwargs[key] = value
+    if "unknown_rate" in table:
+        if not isinstance(table["unknown_rate"], bool):
+            raise SpecError("spec: design.unknown_rate must be true or false")
+        kwargs["unknown_rate"] = table["unknown_rate"]
     return kwargs
 
 

@@ -177,6 +177,11 @@ kind = "constant"
         (BASE.replace('kind = "constant"', 'kind = "chirp"'), "exosystem.kind must be"),
         (BASE + "[design]\nalpha = [1, 1]\n", "design.alpha must be four positive"),
         (BASE + "[design]\ncolour = 1\n", "unknown field design.colour"),
+        (BASE + "[design]\nmethod = 1\n", "design.method must be a string"),
+        (BASE + '[design]\nmethod = "lyapunov"\n', "design.method must be one of"),
+        (BASE + "[design]\nscalars = [1, -1]\n", "design.scalars must be two positive"),
+        (BASE + '[design]\nunknown_rate = "yes"\n', "design.unknown_rate must be true or false"),
+        (BASE + "[design]\ngain_bound = -1.0\n", "design.gain_bound must be a number > 0"),
         (BASE + "[simulation]\nT = 5\n", "missing field simulation.x0"),
         (
             BASE + '[simulation]\nx0 = [0, 0]\nxi0 = [0]\ndelay = { kind = "exec", code = "1" }\n',
@@ -338,3 +343,25 @@ def test_spec_observer_decay_is_auto_a_number_or_refused():
     assert "observer_decay" not in parse_spec(document({})).design
     with pytest.raises(SpecError, match=r"design\.observer_decay"):
         parse_spec(document({"observer_decay": "fast"}))
+
+
+def test_design_command_runs_the_delay_dependent_synthesis(tmp_path, capsys):
+    """[design] method = "delay-dependent" with its options reaches dobc_design: the report's
+    certificate is (S11)'s, and the design keeps the gain bound asked for."""
+    spec = tmp_path / "spec.toml"
+    spec.write_text(
+        BASE
+        + '[design]\nmethod = "delay-dependent"\nscalars = [1.0, 1.0]\ngain_bound = 20.0\n'
+        + "decay_rate = 0.05\nobserver_decay = 0.0\n"
+    )
+    import dobc_control as dc
+    from dobc_control.spec import load_spec
+
+    parsed = load_spec(spec)
+    assert parsed.design["method"] == "delay-dependent"
+    assert parsed.design["scalars"] == (1.0, 1.0)
+    design = dc.dobc_design(parsed.plant, parsed.exo, **parsed.design)
+    assert design.report.feasible and np.linalg.norm(design.K, 2) <= 20.0 * (1 + 1e-9)
+    assert main(["design", str(spec), "--out", str(tmp_path / "r"), "--quiet"]) == 0
+    report = json.loads((tmp_path / "r" / "report.json").read_text())
+    assert report["certificate"]["feasible"]
