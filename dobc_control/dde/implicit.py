@@ -81,8 +81,10 @@ class RadauLinearDDE(RungeKuttaDDE):
         self._coupling_blocks = np.einsum("ij,ab->iajb", rk.A, np.eye(n)).reshape(s, n, s * n)
         self._eye = np.eye(n)
         self._powers = np.arange(1, rk.degree() + 1)
-        # bound here too: a zero delay (an ODE) skips the explicit stepper's linear set-up
-        self._stage_matrices = setup.fun.stage_matrices
+        # bound here too: a zero delay (an ODE) skips the explicit stepper's linear set-up;
+        # the joint coefficients [A | A_d | c] of the stage times are written in one call
+        self._stage_joint = setup.fun.stage_joint
+        self._J3 = np.zeros((s, n, 2 * n + 1))
 
     def _attempt(
         self, t: float, h: float, t_new: float
@@ -95,9 +97,9 @@ class RadauLinearDDE(RungeKuttaDDE):
         times += t
         times[-1] = t_new
         t_delayed = clamp_delayed_times(self._delays.delayed_times(times), times)
-        A_st, Ad_st, c_st = self._stage_matrices(times)
-        A3 = A_st if A_st.ndim == 3 else np.broadcast_to(A_st, (s, n, n))
-        Ad3 = Ad_st if Ad_st.ndim == 3 else np.broadcast_to(Ad_st, (s, n, n))
+        J3 = self._J3
+        self._stage_joint(times, J3)
+        A3, Ad3, c_st = J3[:, :, :n], J3[:, :, n : 2 * n], J3[:, :, 2 * n]
         y = self.y
         L = self._L
         # L[i, :, j, :] = delta_ij I - h a_ij A(t_i), row block i being A(t_i) [a_ij I]_j
@@ -118,8 +120,7 @@ class RadauLinearDDE(RungeKuttaDDE):
             weights = (theta[:, None] ** self._powers) @ self._poly.T
             weights *= over[:, None] * h
             L -= weights[:, None, :, None] * Ad3[:, :, None, :]
-        if c_st is not None:
-            rhs += c_st.reshape(s, n)
+        rhs += c_st
         self.nfev += s
         self._slot_filled = False
         stages = _solve(self._L_flat, rhs.reshape(s * n))
