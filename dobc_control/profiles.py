@@ -23,6 +23,7 @@ __all__ = [
     "ConstantUncertainty",
     "DelayStack",
     "DiagonalSinusoidUncertainty",
+    "GroupedStack",
     "PiecewiseConstantStack",
     "PiecewiseConstantUncertainty",
     "SinusoidSumStack",
@@ -353,16 +354,33 @@ def _of_kind(profiles: Sequence[Any], cls: type) -> list[Any]:
     return profiles
 
 
-def _sum_of_sinusoids(omegas: NDArray, coefficients: NDArray, times: ArrayLike) -> NDArray:
+def _sum_of_sinusoids(
+    omegas: NDArray, coefficients: NDArray, times: ArrayLike, per_trace: bool = False
+) -> NDArray:
     r""":math:`\sum_k \cos(\omega_k t) C_k + \sin(\omega_k t) S_k` at each of `times`.
 
     `omegas` (..., K) and `coefficients` (..., 2 K, P) share leading (trace) axes; the result
-    is (m, ..., P). One matrix product per trace covers all the times.
+    is (m, ..., P). One matrix product per trace covers all the times. With `per_trace`, the
+    times have shape (m, ...): each trace at its own times.
     """
-    times = np.asarray(times, dtype=float).ravel()
-    phase = omegas * times.reshape(-1, *([1] * omegas.ndim))  # (m, ..., K)
+    times = np.asarray(times, dtype=float)
+    if per_trace:
+        phase = omegas * times[..., None]  # (m, ..., K)
+    else:
+        phase = omegas * times.reshape(-1, *([1] * omegas.ndim))
     trig = np.concatenate([np.cos(phase), np.sin(phase)], axis=-1)  # (m, ..., 2K)
     return np.moveaxis(np.moveaxis(trig, 0, -2) @ coefficients, -2, 0)
+
+
+def _per_trace(times: NDArray, batch: int) -> bool:
+    """Whether a stack's `times` are per trace, shape (m, B), rather than shared, (m,)."""
+    if times.ndim == 2 and times.shape[1] == batch:
+        return True
+    if times.ndim > 1 and times.size != times.shape[0]:
+        raise ValueError(
+            f"times must have shape (m,) or (m, {batch}) (one column per trace); got {times.shape}"
+        )
+    return False
 
 
 @dataclass(frozen=True)
@@ -408,13 +426,24 @@ class SinusoidSumStack:
         return cls(omegas, coefficients)
 
     def at_times(self, times: ArrayLike) -> NDArray:
-        """Every F_b at each of `times`, shape (m, B, p, r)."""
-        flat = _sum_of_sinusoids(self.omegas, self._flat, times)  # (m, B, p r)
+        """Every F_b at each of `times` (m,), or F_b at its own ``times[:, b]`` when `times`
+        has shape (m, B): shape (m, B, p, r)."""
+        times = np.asarray(times, dtype=float)
+        per_trace = _per_trace(times, self.omegas.shape[0])
+        flat = _sum_of_sinusoids(self.omegas, self._flat, times, per_trace)  # (m, B, p r)
         return flat.reshape(*flat.shape[:2], *self.coefficients.shape[2:])
 
     def __call__(self, t: float) -> NDArray:
         """Every F_b at `t`, shape (B, p, r)."""
         return self.at_times(np.array([float(t)]))[0]
+
+    def mapped(self, linear_map: NDArray) -> SinusoidSumStack:
+        """The stack of ``F_b(t).ravel() @ linear_map`` (shape (P,) per trace): F enters
+        linearly, so the map applies to every coefficient once instead of at every time."""
+        B, K2 = self.coefficients.shape[:2]
+        return SinusoidSumStack(
+            self.omegas, (self._flat @ linear_map).reshape(B, K2, 1, linear_map.shape[1])
+        )
 
 
 @dataclass(frozen=True)
@@ -433,14 +462,24 @@ class PiecewiseConstantStack:
     values: NDArray
 
     def at_times(self, times: ArrayLike) -> NDArray:
-        """Every F_b at each of `times`, shape (m, B, p, r)."""
-        times = np.asarray(times, dtype=float).ravel()
-        held = (self.switches <= times[:, None, None]).sum(axis=2)  # (m, B)
+        """Every F_b at each of `times` (m,), or F_b at its own ``times[:, b]`` when `times`
+        has shape (m, B): shape (m, B, p, r)."""
+        times = np.asarray(times, dtype=float)
+        if _per_trace(times, self.switches.shape[0]):
+            held = (self.switches <= times[:, :, None]).sum(axis=2)  # (m, B)
+        else:
+            held = (self.switches <= times.ravel()[:, None, None]).sum(axis=2)
         return self.values[np.arange(self.values.shape[0]), held]
 
     def __call__(self, t: float) -> NDArray:
         """Every F_b at `t`, shape (B, p, r)."""
         return self.at_times(np.array([float(t)]))[0]
+
+    def mapped(self, linear_map: NDArray) -> PiecewiseConstantStack:
+        """The stack of ``F_b(t).ravel() @ linear_map`` (see :meth:`SinusoidSumStack.mapped`)."""
+        B, S1 = self.values.shape[:2]
+        values = self.values.reshape(B, S1, -1) @ linear_map
+        return PiecewiseConstantStack(self.switches, values.reshape(B, S1, 1, -1))
 
 
 @dataclass(frozen=True)
@@ -450,10 +489,13 @@ class _CallEach:
     profiles: tuple[Any, ...]
 
     def at_times(self, times: ArrayLike) -> NDArray:
-        times = np.asarray(times, dtype=float).ravel()
+        times = np.asarray(times, dtype=float)
+        if not _per_trace(times, len(self.profiles)):
+            times = np.repeat(times.reshape(-1, 1), len(self.profiles), axis=1)
         return np.array(
-            [[np.asarray(F(t), dtype=float) for F in self.profiles] for t in times.tolist()]
-        )
+            [[np.asarray(F(t), dtype=float) for F, t in zip(self.profiles, row, strict=True)]
+             for row in times.tolist()]
+        )  # fmt: skip
 
     def __call__(self, t: float) -> NDArray:
         return self.at_times(np.array([float(t)]))[0]
@@ -473,6 +515,44 @@ class DelayStack:
 
     def __call__(self, t: float) -> NDArray:
         return self.mean + self.amplitude * np.sin(self.omega * t + self.phase)
+
+
+@dataclass(frozen=True)
+class GroupedStack:
+    """B realisations of several kinds, each kind evaluated by its own stack.
+
+    Attributes
+    ----------
+    stacks : tuple
+        One stack per kind (:class:`SinusoidSumStack`, :class:`PiecewiseConstantStack`, ...).
+    rows : tuple of ndarray of int
+        The traces (positions among the B) of each stack, in its order.
+    """
+
+    stacks: tuple[Any, ...]
+    rows: tuple[NDArray, ...]
+
+    def at_times(self, times: ArrayLike) -> NDArray:
+        """Every F_b at each of `times` (m,), or F_b at its own ``times[:, b]`` when `times`
+        has shape (m, B): shape (m, B, p, r)."""
+        times = np.asarray(times, dtype=float)
+        batch = sum(r.size for r in self.rows)
+        per_trace = _per_trace(times, batch)
+        out = None
+        for stack, rows in zip(self.stacks, self.rows, strict=True):
+            part = stack.at_times(times[:, rows] if per_trace else times)
+            if out is None:
+                out = np.empty((part.shape[0], batch, *part.shape[2:]))
+            out[:, rows] = part
+        return out
+
+    def __call__(self, t: float) -> NDArray:
+        """Every F_b at `t`, shape (B, p, r)."""
+        return self.at_times(np.array([float(t)]))[0]
+
+    def mapped(self, linear_map: NDArray) -> GroupedStack:
+        """The stack of ``F_b(t).ravel() @ linear_map`` (see :meth:`SinusoidSumStack.mapped`)."""
+        return GroupedStack(tuple(s.mapped(linear_map) for s in self.stacks), self.rows)
 
 
 class UncertaintyStack(Protocol):
@@ -509,6 +589,15 @@ def stack_uncertainties(profiles: Sequence[Any]) -> UncertaintyStack:
         return profiles[0].stack(profiles)
     if all(hasattr(F, "sinusoid_terms") for F in profiles):
         return SinusoidSumStack.of(profiles)
+    if all(hasattr(F, "stack") or hasattr(F, "sinusoid_terms") for F in profiles):
+        # one stack per kind (the sinusoidal kinds share one)
+        kinds: dict[Any, list[int]] = {}
+        for b, F in enumerate(profiles):
+            kinds.setdefault("sinusoid" if hasattr(F, "sinusoid_terms") else type(F), []).append(b)
+        if len(kinds) > 1:
+            rows = tuple(np.array(r) for r in kinds.values())
+            stacks = tuple(stack_uncertainties([profiles[b] for b in r]) for r in rows)
+            return GroupedStack(stacks, rows)
     return _CallEach(tuple(profiles))
 
 

@@ -14,8 +14,8 @@ from dobc_control.examples import fighter
 
 pytest.importorskip("pyarrow")
 
-# 8 traces in 4 batches (3 + 1 smooth, 3 + 1 extreme)
-CAMPAIGN = dict(n=8, seed=3, progress=False, T=6.0, batch_size=3, **KW)
+# 8 traces in 4 batches of 2 (the smooth traces first, then the extreme ones)
+CAMPAIGN = dict(n=8, seed=3, progress=False, T=6.0, batch_size=2, **KW)
 FIGURES = ("peak", "settling_time", "steady_state_error", "success")
 
 
@@ -158,7 +158,7 @@ def test_a_store_missing_its_last_batch_resumes_with_keep_summaries(models, in_m
     [
         ({"seed": 4}, "seed: 3 in the store, 4 here"),
         ({"rtol": 1e-7}, "rtol: 1e-06 in the store, 1e-07 here"),
-        ({"batch_size": 4}, "batch_size"),
+        ({"batch_size": 3}, "batch_size"),
         ({"x0": [0.0, 0.0, 0.1]}, "initial state"),
         ({"T": 5.0}, "T: 6.0 in the store, 5.0 here"),
     ],

@@ -3,9 +3,10 @@
 Each trace draws an uncertainty realisation F(t) with ||F(t)|| <= 1 and a delay profile tau(t)
 in [0, tau_max] with rate at most tau_rate, from its own seed, so a trace is the same whichever
 batch or machine computes it. Traces are stepped together in vectorised batches (one
-:func:`~dobc_control.dde.solve_dde` call of ``batch=B`` per batch, each trace with its own
-delay), and batches can be spread over any :class:`concurrent.futures.Executor`: a process pool,
-or a Dask cluster through ``dask.distributed.Client.get_executor()``.
+:func:`~dobc_control.dde.solve_dde_traces` call per batch: each trace with its own delay and
+its own step sizes, as its single run would take them), and batches can be spread over any
+:class:`concurrent.futures.Executor`: a process pool, or a Dask cluster through
+``dask.distributed.Client.get_executor()``.
 
 Campaigns larger than memory: ``keep="summaries"`` returns only the per-trace summaries (each
 batch's are computed where it runs, so the client never holds a trace), and ``store=PATH``
@@ -38,7 +39,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from .._validation import as_vector, positive_int, require_model
-from ..dde import LinearRHS, solve_dde
+from ..dde import LinearRHS, solve_dde_traces
 from ..design import ControllerObserver
 from ..profiles import (
     PiecewiseConstantUncertainty,
@@ -187,15 +188,94 @@ class _BatchLoopRHS(LinearRHS):
     the stack of the B realisations as its F, has per-trace coefficients A(t), A_d(t) of shape
     (m, B, N, N) at the stage times, which is the batch layout of
     :meth:`~dobc_control.dde.LinearRHS.stage_matrices`. The state is B blocks of the loop's.
+    :func:`~dobc_control.dde.solve_dde_traces` steps it through :meth:`stage_operators`
+    instead, which never forms those matrices.
     """
+
+    # stage_matrices also takes times of shape (m, B), trace b at column b (the stacks' and
+    # ClosedLoopRHS's leading axes), as solve_dde_traces needs
+    per_trace_times = True
+
+    @property
+    def delayed_width(self) -> int:
+        """The delayed term reads x(t - tau) only: the first n states of each trace."""
+        return self.loop.n
 
     def __init__(self, loop: ClosedLoop, uncertainties: Sequence[Any] | None) -> None:
         F = None if uncertainties is None else stack_uncertainties(uncertainties)
         self.loop = replace(loop, F=F)
         self._coefficients = ClosedLoopRHS(self.loop)
+        self._mapped = None
 
     def stage_matrices(self, times: NDArray) -> tuple[NDArray, NDArray, NDArray | None]:
         return self._coefficients.stage_matrices(times)
+
+    def stage_operators(self, times: NDArray) -> _LoopOperators:
+        """The loop's terms at per-trace stage times (m, B), without forming A(t) and A_d(t)."""
+        if self._mapped is None and self.loop.F is not None:
+            self._mapped = _mapped_uncertainty(self.loop)
+        return _LoopOperators(self.loop, self._mapped, times)
+
+
+def _mapped_uncertainty(loop: ClosedLoop):
+    """The stack of ``(D_unc F_b(t) E_1, D_unc F_b(t) E_2)`` (2 by n by n per trace), when the
+    stack of F offers ``mapped``; else a wrapper that maps F at every call."""
+    D, E1, E2 = loop.Dunc, loop.E1, loop.E2
+    p, r = D.shape[1], E1.shape[0]
+    # entry (a, b) of F contributes D[:, a] E[b, :]: (D F E1, D F E2) = F.ravel() @ maps
+    maps = np.stack(
+        [np.einsum("ca,bd->abcd", D, E1), np.einsum("ca,bd->abcd", D, E2)], axis=2
+    ).reshape(p * r, -1)
+    try:
+        return loop.F.mapped(maps)
+    except AttributeError:  # a stack (or a part of one) that cannot map its values
+        return _MapEach(loop.F, maps)
+
+
+@dataclass(frozen=True)
+class _MapEach:
+    F: Any
+    maps: NDArray
+
+    def at_times(self, times: NDArray) -> NDArray:
+        F = np.asarray(self.F.at_times(times), dtype=float)
+        return (F.reshape(*F.shape[:2], -1) @ self.maps)[:, :, None, :]
+
+
+class _LoopOperators:
+    r"""The closed loop's :math:`A(t_j) z` and :math:`A_d(t_j) z_d` at a step's nodes, trace
+    by trace, in the form of :class:`~dobc_control.simulate.ClosedLoop`:
+
+    .. math::
+
+        A(t) z = M_0 z + P^\top D_{unc} F(t) E_1 x, \qquad
+        A_d(t) z_d = M_1 x_d + P^\top D_{unc} F(t) E_2 x_d.
+
+    The n-by-n products :math:`D_{unc} F_b(t_j) E_{1,2}` of every trace and node come from
+    the mapped stack of F (one evaluation of its sinusoids or switches, no product with the
+    loop's matrices per step); the shared :math:`M_0`, :math:`M_1` are one product for the
+    whole batch.  The delayed term reads only x, the first n states (``delayed_width``).
+    """
+
+    def __init__(self, loop: ClosedLoop, mapped: Any, times: NDArray) -> None:
+        self.delayed_width = n = loop.n
+        self._M0T, self._M1T = loop.M0.T, loop.M1.T
+        self._F1 = self._F2 = None
+        if mapped is not None:
+            DFE = mapped.at_times(times).reshape(*times.shape, 2, n, n)
+            self._F1, self._F2 = DFE[:, :, 0], DFE[:, :, 1]
+
+    def apply(self, j: int, z: NDArray, out: NDArray) -> None:
+        np.dot(z, self._M0T, out=out)
+        if self._F1 is not None:
+            n = self.delayed_width
+            out[:, :n] += np.einsum("bij,bj->bi", self._F1[j], z[:, :n])
+
+    def delayed_term(self, x_delayed: NDArray) -> NDArray:
+        g = x_delayed @ self._M1T
+        if self._F2 is not None:
+            g[..., : self.delayed_width] += np.einsum("mbij,mbj->mbi", self._F2, x_delayed)
+        return g
 
 
 def _run_batch(job: _BatchJob) -> _BatchResult:
@@ -216,7 +296,7 @@ def _run_batch(job: _BatchJob) -> _BatchResult:
             if 0 < t < job.T
         }
     )
-    sol = solve_dde(
+    sol = solve_dde_traces(
         rhs,
         (0.0, job.T),
         np.tile(job.z0, B),
@@ -227,7 +307,9 @@ def _run_batch(job: _BatchJob) -> _BatchResult:
         rtol=job.rtol,
         atol=job.atol,
         discontinuities=switches or None,
-        track_discontinuities=0 if switches else None,
+        # order 2 (where t - tau_b(t) meets t0 or a switch), as solve_dde's batch default: the
+        # higher orders cost more to locate than the error control spends on them
+        track_discontinuities=2,
     )
     z = np.full((B, N, job.t_eval.size), np.nan)
     got = np.asarray(sol.y).reshape(B, N, -1)
@@ -389,14 +471,14 @@ def monte_carlo(
 
 
 def _batch_jobs(loop, samples, settings, batch_size, return_traces) -> list[_BatchJob]:
-    # Batches hold one kind each, so that every batch's F(t) evaluates in one vectorised call.
-    jobs = []
-    for kind in KINDS:
-        group = [s for s in samples if s.kind == kind]
-        for start in range(0, len(group), batch_size):
-            batch = group[start : start + batch_size]
-            jobs.append(_BatchJob(len(jobs), return_traces, loop, batch, *settings))
-    return jobs
+    # The traces of one kind, then the next, cut into batches: a batch of traces that each
+    # take their own steps costs as many passes as its dearest trace needs, so traces of like
+    # cost (a kind) share batches; only the batch where the kinds meet holds both.
+    ordered = [s for kind in KINDS for s in samples if s.kind == kind]
+    return [
+        _BatchJob(k, return_traces, loop, ordered[start : start + batch_size], *settings)
+        for k, start in enumerate(range(0, len(ordered), batch_size))
+    ]
 
 
 def _without_callables(loop: ClosedLoop) -> ClosedLoop:

@@ -17,6 +17,7 @@ from .tableau import (
     RungeKuttaPair,
     Tsitouras54,
 )
+from .traces import solve_dde_traces
 
 __all__ = [
     "METHODS",
@@ -29,4 +30,5 @@ __all__ = [
     "RungeKuttaPair",
     "Tsitouras54",
     "solve_dde",
+    "solve_dde_traces",
 ]

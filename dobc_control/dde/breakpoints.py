@@ -19,7 +19,7 @@ from scipy.optimize import brentq
 
 from .delays import NEG_TAU, Delays
 
-__all__ = ["locate_breakpoints"]
+__all__ = ["locate_breakpoints", "locate_trace_breakpoints"]
 
 _EPS = float(np.finfo(float).eps)
 _MAX_BREAKPOINTS = 100_000
@@ -128,7 +128,29 @@ def _propagated(
     In a single run a breakpoint propagates through every delay; in batch mode each trace's
     breakpoints propagate through its own delay only, and the traces' sets are merged.
     """
-    tol = 1e3 * _EPS * max(1.0, abs(t0), abs(tf))
+    tol = _tolerance(t0, tf)
+    found: dict[float, int] = {}
+    for group in _by_trace(t0, tf, seeds, delays, max_order, tau_max):
+        for t, o in group.items():
+            found[t] = min(o, found.get(t, o))
+    return _as_arrays(found, tol)
+
+
+def _tolerance(t0: float, tf: float) -> float:
+    return 1e3 * _EPS * max(1.0, abs(t0), abs(tf))
+
+
+def _by_trace(
+    t0: float,
+    tf: float,
+    seeds: list[tuple[float, int]],
+    delays: Delays,
+    max_order: int,
+    tau_max: float | None,
+) -> list[dict[float, int]]:
+    """The breakpoints of each trace through its own delay (batch mode), or one set through
+    every delay (a single run)."""
+    tol = _tolerance(t0, tf)
     fns = delays.delayed_time_fns()
     grid = on_grid = None
     if fns:
@@ -144,10 +166,12 @@ def _propagated(
     else:
         consts = sorted({v for v in delays.constvals if v > 0 and math.isfinite(v)})
         groups = [(consts, list(zip(on_grid, fns, strict=True)) if fns else [])]
-    found: dict[float, int] = {}
-    for consts, pairs in groups:
-        for t, o in _propagate(t0, tf, seeds, consts, pairs, grid, max_order, tol).items():
-            found[t] = min(o, found.get(t, o))
+    return [
+        _propagate(t0, tf, seeds, consts, pairs, grid, max_order, tol) for consts, pairs in groups
+    ]
+
+
+def _as_arrays(found: dict[float, int], tol: float) -> tuple[np.ndarray, np.ndarray]:
     if not found:
         return np.empty(0), np.empty(0, dtype=int)
     merged = _merge(list(found.items()), tol)
@@ -189,10 +213,35 @@ def locate_breakpoints(
     if max_order <= 0:
         keep = sorted({d for d in discontinuities if t0 < d < tf})
         return np.array(keep, dtype=float), np.ones(len(keep), dtype=int)
+    return _propagated(t0, tf, _seeds(t0, tf, discontinuities), delays, max_order, tau_max)
+
+
+def _seeds(t0: float, tf: float, discontinuities: Sequence[float]) -> list[tuple[float, int]]:
     seeds = [(t0, 1)]
     for d in discontinuities:
         if d <= t0:
             seeds.append((d, 0))
         elif d < tf:
             seeds.append((d, 1))
-    return _propagated(t0, tf, seeds, delays, max_order, tau_max)
+    return seeds
+
+
+def locate_trace_breakpoints(
+    t0: float,
+    tf: float,
+    discontinuities: Sequence[float],
+    delays: Delays,
+    max_order: int,
+    tau_max: float | None,
+) -> list[np.ndarray]:
+    """Each trace's own breakpoints in ``(t0, tf)`` (batch mode), for traces that take their
+    own steps: the arguments and the propagation of :func:`locate_breakpoints`, without the
+    merging of the traces' sets."""
+    if max_order <= 0:
+        times = locate_breakpoints(t0, tf, discontinuities, delays, 0, tau_max)[0]
+        return [times] * delays.batch
+    seeds = _seeds(t0, tf, discontinuities)
+    tol = _tolerance(t0, tf)
+    return [
+        _as_arrays(group, tol)[0] for group in _by_trace(t0, tf, seeds, delays, max_order, tau_max)
+    ]
