@@ -9,6 +9,7 @@ from dobc_control.profiles import (
     ConstantUncertainty,
     DelayStack,
     DiagonalSinusoidUncertainty,
+    GroupedStack,
     PiecewiseConstantStack,
     PiecewiseConstantUncertainty,
     SinusoidalDelay,
@@ -121,3 +122,68 @@ def test_stack_refusals():
         stack_delays([])
     with pytest.raises(ValueError, match="share one shape"):
         stack_uncertainties([ConstantUncertainty(np.eye(2) * 0.5), ConstantUncertainty([[0.1]])])
+
+
+def kinds_together():
+    """Smooth, extreme and constant realisations of one shape, in a mixed order."""
+    return [
+        SmoothRandomUncertainty((2, 3), 1),
+        PiecewiseConstantUncertainty((2, 3), seed=2, horizon=8.0, dwell=2.0),
+        ConstantUncertainty(np.full((2, 3), 0.2)),
+        PiecewiseConstantUncertainty((2, 3), seed=3, horizon=8.0, dwell=2.0),
+        SmoothRandomUncertainty((2, 3), 4),
+    ]
+
+
+def by_formula(F, t):
+    if isinstance(F, SmoothRandomUncertainty):
+        return smooth_by_formula(F, t)
+    if isinstance(F, PiecewiseConstantUncertainty):
+        return piecewise_by_formula(F, t)
+    return F.F
+
+
+def test_kinds_stack_together_and_each_trace_reads_its_own_times():
+    profiles = kinds_together()
+    stack = stack_uncertainties(profiles)
+    assert isinstance(stack, GroupedStack)
+    # shared times (m,): every trace at each time
+    shared = [[by_formula(F, t) for F in profiles] for t in TIMES]
+    np.testing.assert_allclose(stack.at_times(TIMES), shared, rtol=0, atol=1e-14)
+    # per-trace times (m, B): trace b at column b, for the grouped stack and each kind's own
+    own_times = np.add.outer(TIMES, 0.4 * np.arange(len(profiles)))
+    expected = [[by_formula(F, t) for F, t in zip(profiles, row, strict=True)] for row in own_times]
+    np.testing.assert_allclose(stack.at_times(own_times), expected, rtol=0, atol=1e-14)
+    for kind in (SmoothRandomUncertainty, PiecewiseConstantUncertainty):
+        cols = [b for b, F in enumerate(profiles) if isinstance(F, kind)]
+        one_kind = stack_uncertainties([profiles[b] for b in cols])
+        np.testing.assert_allclose(
+            one_kind.at_times(own_times[:, cols]), np.array(expected)[:, cols], rtol=0, atol=1e-14
+        )
+    odd = stack_uncertainties([lambda t: np.array([[t]]), lambda t: np.array([[-t]])])
+    np.testing.assert_allclose(
+        odd.at_times(own_times[:, :2])[..., 0, 0], own_times[:, :2] * [1, -1]
+    )
+    with pytest.raises(ValueError, match=r"times must have shape \(m,\) or \(m, 5\)"):
+        stack.at_times(np.zeros((3, 2)))
+
+
+def test_a_mapped_stack_is_the_linear_map_of_each_realisation():
+    # F enters linearly: mapping the coefficients once equals mapping F(t) at every time
+    profiles = kinds_together()
+    stack = stack_uncertainties(profiles)
+    linear_map = np.random.default_rng(0).normal(size=(6, 4))
+    own_times = np.add.outer(TIMES, 0.3 * np.arange(len(profiles)))
+    expected = np.array(
+        [[by_formula(F, t).ravel() @ linear_map for F, t in zip(profiles, row, strict=True)]
+         for row in own_times]
+    )  # fmt: skip
+    got = stack.mapped(linear_map).at_times(own_times)
+    np.testing.assert_allclose(got.reshape(expected.shape), expected, rtol=0, atol=1e-13)
+
+
+def test_delay_stack_reads_per_trace_times():
+    stack = stack_delays([SinusoidalDelay(0.5, 0.5, 1.0, 0.3), SmoothRandomDelay(1.0, 0.5, 7)])
+    own_times = np.add.outer(TIMES, [0.0, 1.1])
+    expected = [[stack(t)[b] for b, t in enumerate(row)] for row in own_times]
+    np.testing.assert_allclose(stack(own_times), expected, rtol=0, atol=1e-15)

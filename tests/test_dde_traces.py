@@ -1,0 +1,137 @@
+"""solve_dde_traces: traces with their own step sizes, against exact solutions and single runs."""
+
+import numpy as np
+import pytest
+
+from dobc_control.dde import LinearRHS, solve_dde, solve_dde_traces
+from dobc_control.profiles import DelayStack, SinusoidalDelay
+
+
+class ConstantDelayed(LinearRHS):
+    """y' = -y(t - tau): no state term, A_d = -1 for every trace."""
+
+    per_trace_times = True
+
+    def stage_matrices(self, times):
+        return np.zeros((1, 1)), -np.ones((1, 1)), None
+
+
+class Oscillators(LinearRHS):
+    r"""Trace b: a damped oscillator with a time-varying delayed feedback,
+
+    x' = v,  v' = -x - 0.4 v - k_b (1 + 0.5 sin(w_b t)) x(t - tau_b(t)) + 0.1 cos(t),
+
+    its coefficients at per-trace times (m, B), or at shared times (m,) for one trace.
+    """
+
+    per_trace_times = True
+
+    def __init__(self, gains, omegas):
+        self.gains, self.omegas = np.asarray(gains, float), np.asarray(omegas, float)
+
+    def stage_matrices(self, times):
+        times = np.asarray(times, dtype=float)
+        if times.ndim == 1:  # a single trace's run: shared times
+            times = times[:, None]
+        m, B = times.shape
+        A = np.broadcast_to(np.array([[0.0, 1.0], [-1.0, -0.4]]), (m, B, 2, 2)).copy()
+        Ad = np.zeros((m, B, 2, 2))
+        Ad[..., 1, 0] = -self.gains[:B] * (1 + 0.5 * np.sin(self.omegas[:B] * times))
+        c = np.zeros((m, B, 2))
+        c[..., 1] = 0.1 * np.cos(times)
+        return A, Ad, c
+
+    def single(self, b):
+        """Trace b alone, as a plain right-hand side for solve_dde."""
+        k, w = self.gains[b], self.omegas[b]
+
+        def f(t, y, yd):
+            return np.array(
+                [y[1], -y[0] - 0.4 * y[1] - k * (1 + 0.5 * np.sin(w * t)) * yd[0] + 0.1 * np.cos(t)]
+            )
+
+        return f
+
+
+def test_each_trace_meets_its_method_of_steps_solution():
+    # y' = -y(t - tau), y = 1 before 0: y(t) = 1 - t + max(t - tau, 0)**2 / 2 up to t = 2 tau
+    taus = np.array([0.5, 0.6, 0.8, 1.2])
+    t_eval = np.linspace(0.0, 1.0, 41)
+    sol = solve_dde_traces(
+        ConstantDelayed(), (0.0, 1.0), np.ones(4), taus, batch=4, t_eval=t_eval,
+        rtol=1e-9, atol=1e-12,
+    )  # fmt: skip
+    assert sol.success
+    exact = 1 - t_eval[None, :] + np.maximum(t_eval[None, :] - taus[:, None], 0.0) ** 2 / 2
+    np.testing.assert_allclose(sol.y, exact, rtol=0, atol=1e-9)
+    # each trace stepped onto its own breakpoint t = tau (where y'' jumps)
+    np.testing.assert_allclose(sol.breakpoints, taus[taus < 1.0])
+
+
+@pytest.mark.parametrize("method", ["RK45", "TSIT5", "RK23"])
+def test_traces_equal_their_single_runs(method):
+    # delays that vanish periodically: the traces iterate their overlapping steps at different
+    # times; each trace takes its single run's steps, so the two agree far inside the
+    # tolerance (to round-off, amplified a little by the fixed-point iterations)
+    B = 5
+    rng = np.random.default_rng(2)
+    rhs = Oscillators(rng.uniform(0.5, 1.5, B), rng.uniform(0.5, 3.0, B))
+    phases = rng.uniform(0, 2 * np.pi, B)
+    delays = [SinusoidalDelay(0.4, 0.4, 0.5, p) for p in phases]
+    tau = SinusoidalDelay.stack(delays)
+    history = np.tile([1.0, 0.0], B)
+    t_eval = np.linspace(0.0, 12.0, 301)
+    kw = dict(method=method, rtol=1e-7, atol=1e-10, t_eval=t_eval, tau_max=0.8)
+    sol = solve_dde_traces(rhs, (0.0, 12.0), history, tau, batch=B, **kw)
+    assert sol.success and sol.nfixed_point > 0
+    for b in range(B):
+        one = solve_dde(rhs.single(b), (0.0, 12.0), np.array([1.0, 0.0]), delays[b], **kw)
+        np.testing.assert_allclose(sol.y[2 * b : 2 * b + 2], one.y, rtol=0, atol=1e-9)
+
+
+def test_a_trace_does_not_depend_on_its_companions():
+    rng = np.random.default_rng(5)
+    rhs = Oscillators(rng.uniform(0.5, 1.5, 4), rng.uniform(0.5, 3.0, 4))
+    tau = DelayStack(np.full(4, 0.3), np.full(4, 0.3), np.full(4, 1.0), rng.uniform(0, 6, 4))
+    t_eval = np.linspace(0.0, 8.0, 81)
+    kw = dict(rtol=1e-6, atol=1e-9, t_eval=t_eval, tau_max=0.6)
+    together = solve_dde_traces(rhs, (0.0, 8.0), np.tile([1.0, 0.0], 4), tau, batch=4, **kw)
+    first = DelayStack(*(np.array(v[:1]) for v in (tau.mean, tau.amplitude, tau.omega, tau.phase)))
+    alone = solve_dde_traces(rhs, (0.0, 8.0), np.array([1.0, 0.0]), first, batch=1, **kw)
+    np.testing.assert_allclose(together.y[:2], alone.y, rtol=0, atol=1e-10)
+
+
+def test_a_blow_up_ends_the_run_naming_the_trace():
+    class Growth(LinearRHS):
+        per_trace_times = True
+
+        def stage_matrices(self, times):
+            A = np.zeros((*np.shape(times), 1, 1))
+            A[:, 1] = 5.0  # trace 1 grows like exp(5 t)
+            return A, np.zeros((1, 1)), None
+
+    sol = solve_dde_traces(
+        Growth(), (0.0, 10.0), np.ones(3), 0.5, batch=3, t_eval=np.linspace(0, 10, 11),
+        blowup=1e6,
+    )  # fmt: skip
+    assert not sol.success and "blow-up" in sol.message and "trace 1" in sol.message
+    assert sol.t[-1] < np.log(1e6) / 5 + 1
+
+
+def test_arguments_are_checked():
+    t_eval = np.linspace(0, 1, 5)
+    with pytest.raises(ValueError, match="fun must be a LinearRHS"):
+        solve_dde_traces(lambda t, y, yd: -yd, (0, 1), np.ones(2), 0.5, batch=2, t_eval=t_eval)
+    with pytest.raises(ValueError, match="t_eval is required"):
+        solve_dde_traces(ConstantDelayed(), (0, 1), np.ones(2), 0.5, batch=2, t_eval=None)
+    with pytest.raises(ValueError, match="tau must be a constant per trace or a callable"):
+        solve_dde_traces(
+            ConstantDelayed(), (0, 1), np.ones(2), lambda t: np.full(2, 0.5 + 0.1 * float(t)),
+            batch=2, t_eval=t_eval,
+        )  # fmt: skip
+    with pytest.raises(ValueError, match="explicit pair"):
+        solve_dde_traces(
+            ConstantDelayed(), (0, 1), np.ones(2), 0.5, batch=2, t_eval=t_eval, method="RADAU"
+        )
+    with pytest.raises(ValueError, match="batch"):
+        solve_dde_traces(ConstantDelayed(), (0, 1), np.ones(3), 0.5, batch=2, t_eval=t_eval)
