@@ -4,6 +4,8 @@ import numpy as np
 import pytest
 
 from dobc_control.dde import LinearRHS, solve_dde, solve_dde_traces
+from dobc_control.dde.breakpoints import locate_trace_breakpoints
+from dobc_control.dde.delays import Delays
 from dobc_control.profiles import DelayStack, SinusoidalDelay
 
 
@@ -135,3 +137,22 @@ def test_arguments_are_checked():
         )
     with pytest.raises(ValueError, match="batch"):
         solve_dde_traces(ConstantDelayed(), (0, 1), np.ones(3), 0.5, batch=2, t_eval=t_eval)
+
+
+@pytest.mark.parametrize("max_order", [2, 4])
+def test_breakpoints_refined_together_equal_brentq_one_by_one(max_order):
+    # each trace's crossings of t - tau_b(t) with t0, the discontinuities and their own
+    # propagations: the joint bisection against scipy's brentq root by root
+    rng = np.random.default_rng(4)
+    B = 6
+    tau = DelayStack(
+        rng.uniform(0.4, 0.6, B), rng.uniform(0.1, 0.4, B), rng.uniform(0.3, 1.2, B),
+        rng.uniform(0, 6, B),
+    )  # fmt: skip
+    delays = Delays(tau, 0.0, 10.0, B)
+    disc = [1.5, 4.0, 7.25]
+    by_brentq = locate_trace_breakpoints(0.0, 10.0, disc, delays, max_order, 1.0)
+    together = locate_trace_breakpoints(0.0, 10.0, disc, delays, max_order, 1.0, tau)
+    for a, b in zip(by_brentq, together, strict=True):
+        assert a.size == b.size > 3
+        np.testing.assert_allclose(b, a, rtol=0, atol=1e-12)

@@ -336,15 +336,16 @@ def _summarise(loop: ClosedLoop, times: NDArray, z: NDArray, success: bool) -> d
     Each figure is a function of its own trace alone, so a batch's summary is the same numbers
     as the whole campaign's, wherever the batch runs.
     """
+    # The plant's states (the first n outputs, x itself), the metrics' default signals; each
+    # figure is the worst state's. The other outputs are not needed here.
+    states = loop.output_labels[: loop.n]
     resp = ct.TimeResponseData(
         times,
-        _outputs(loop, z),
+        np.transpose(z[:, : loop.n], (1, 0, 2)),
         issiso=False,
-        output_labels=loop.output_labels,
+        output_labels=states,
         multi_trace=True,
     )
-    # The plant's states, the metrics' default signals; each figure is the worst state's.
-    states = loop.output_labels[: loop.n]
     return {
         "peak": peak(resp, signals=states).max(axis=0),
         "settling_time": settling_time(resp, signals=states).max(axis=0),

@@ -233,15 +233,84 @@ def locate_trace_breakpoints(
     delays: Delays,
     max_order: int,
     tau_max: float | None,
+    delay_at: Callable[[np.ndarray], np.ndarray] | None = None,
 ) -> list[np.ndarray]:
     """Each trace's own breakpoints in ``(t0, tf)`` (batch mode), for traces that take their
     own steps: the arguments and the propagation of :func:`locate_breakpoints`, without the
-    merging of the traces' sets."""
+    merging of the traces' sets.
+
+    With `delay_at` (the delays at per-trace times: ``delay_at(times)[i, b]`` is trace b's
+    delay at ``times[i, b]``), the crossings of all traces are refined together, by bisection
+    to the precision of :func:`scipy.optimize.brentq`, instead of one root at a time.
+    """
     if max_order <= 0:
         times = locate_breakpoints(t0, tf, discontinuities, delays, 0, tau_max)[0]
         return [times] * delays.batch
     seeds = _seeds(t0, tf, discontinuities)
     tol = _tolerance(t0, tf)
-    return [
-        _as_arrays(group, tol)[0] for group in _by_trace(t0, tf, seeds, delays, max_order, tau_max)
-    ]
+    if delay_at is None or delays.const is not None:
+        groups = _by_trace(t0, tf, seeds, delays, max_order, tau_max)
+    else:
+        groups = _propagate_together(t0, tf, seeds, delays, max_order, tau_max, delay_at)
+    return [_as_arrays(group, tol)[0] for group in groups]
+
+
+def _propagate_together(t0, tf, seeds, delays, max_order, tau_max, delay_at):
+    """:func:`_propagate` for every trace at once, each through its own delay function."""
+    tol = _tolerance(t0, tf)
+    grid, on_grid = _sampled(t0, tf, delays, tau_max)  # on_grid: (B, G)
+    B = on_grid.shape[0]
+    start = [(t, o) for t, o in seeds if t < tf - tol]
+    found: list[dict[float, int]] = [{t: o for t, o in start if t > t0 + tol} for _ in range(B)]
+    frontier = [list(start) for _ in range(B)]
+    for _ in range(max_order):
+        width = max(len(f) for f in frontier)
+        points = np.full((B, width), np.nan)
+        orders = np.zeros((B, width), dtype=int)
+        for b, items in enumerate(frontier):
+            for k, (t, o) in enumerate(items):
+                if o + 1 <= max_order:
+                    points[b, k], orders[b, k] = t, o + 1
+        if np.isnan(points).all():
+            break
+        roots, (trace, seed), order = _crossings(grid, on_grid, points, orders, delay_at, t0)
+        keep = (roots > points[trace, seed] + tol) & (t0 + tol < roots) & (roots < tf - tol)
+        new: list[list[tuple[float, int]]] = [[] for _ in range(B)]
+        for r, b, o in zip(*(a[keep].tolist() for a in (roots, trace, order)), strict=True):
+            new[b].append((r, o))
+        frontier = [[] for _ in range(B)]
+        for b in range(B):
+            for t, o in _merge(new[b], tol):
+                if t not in found[b] or found[b][t] > o:
+                    frontier[b].append((t, o))
+                found[b][t] = min(o, found[b].get(t, o))
+        if not any(frontier):
+            break
+    return found
+
+
+def _crossings(grid, on_grid, points, orders, delay_at, t0, iterations=60):
+    """Times where ``t - tau_b(t)`` meets ``points[b, k]``: every sign change on the grid,
+    bisected for all traces together (one call of `delay_at` per bisection step)."""
+    g = on_grid[:, None, :] - points[:, :, None]  # (B, K, G); nan rows never cross
+    above, below = g > 0, g < 0
+    b0, k0, i0 = np.nonzero(g == 0)
+    crossing = above[:, :, :-1] & below[:, :, 1:]
+    crossing |= below[:, :, :-1] & above[:, :, 1:]
+    b1, k1, i1 = np.nonzero(crossing)
+    lo, hi = grid[i1], grid[i1 + 1]
+    target = points[b1, k1]
+    lo_above = above[b1, k1, i1]
+    # each bracket's row among its trace's brackets, in the times passed to delay_at
+    slot = np.arange(b1.size) - np.searchsorted(b1, b1, "left")
+    times = np.full((int(slot.max()) + 1 if slot.size else 1, on_grid.shape[0]), t0)
+    for _ in range(iterations if b1.size else 0):
+        mid = 0.5 * (lo + hi)
+        times[slot, b1] = mid
+        value = mid - np.asarray(delay_at(times), dtype=float)[slot, b1] - target
+        same = (value > 0) == lo_above
+        lo = np.where(same, mid, lo)
+        hi = np.where(same, hi, mid)
+    roots = np.concatenate([grid[i0], 0.5 * (lo + hi)])
+    trace = (np.concatenate([b0, b1]), np.concatenate([k0, k1]))
+    return roots, trace, np.concatenate([orders[b0, k0], orders[b1, k1]])

@@ -15,10 +15,18 @@ from math import comb
 
 import numpy as np
 
-__all__ = ["TraceHistory"]
+__all__ = ["TraceHistory", "powers_of"]
 
-# queries are evaluated in chunks of this many times (bounds the gathered coefficients)
-_CHUNK = 256
+
+def powers_of(theta: np.ndarray, degree: int) -> np.ndarray:
+    """``theta**k`` for ``k = 0..degree`` along a new last axis, by running products."""
+    powers = np.empty((*theta.shape, degree + 1))
+    powers[..., 0] = 1.0
+    if degree:
+        powers[..., 1] = theta
+    for k in range(2, degree + 1):
+        np.multiply(powers[..., k - 1], theta, out=powers[..., k])
+    return powers
 
 
 class TraceHistory:
@@ -158,9 +166,9 @@ class TraceHistory:
             self._n_commits = top
 
     # ----------------------------------------------------------------- lookups
-    def lookup(self, t_delayed: np.ndarray, overlap: np.ndarray, full: bool = False) -> np.ndarray:
-        """Each trace at its own times: ``t_delayed`` (m, B) gives values (m, B, lead), or
-        (m, B, nb) if `full`.
+    def lookup(self, t_delayed: np.ndarray, overlap: np.ndarray) -> np.ndarray:
+        """Each trace at its own times: ``t_delayed`` (m, B) gives the first `lead` states of
+        each trace, shape (m, B, lead).
 
         Trace ``b`` reads its provisional piece only where ``overlap[b]``; times before ``t0``
         are read from the initial history.
@@ -175,14 +183,9 @@ class TraceHistory:
         piece = idx + self._rows * self._cap
         theta = t_delayed - self._tb_flat.take(piece + self._rows)
         theta *= self._ih_flat.take(piece)
-        c = self._c if full else self._c_lead
+        c = self._c_lead
         coefficients = c.reshape(-1, *c.shape[2:])[piece]
-        powers = np.empty((*theta.shape, self.degree + 1))
-        powers[..., 0] = 1.0
-        powers[..., 1] = theta
-        for k in range(2, self.degree + 1):
-            np.multiply(powers[..., k - 1], theta, out=powers[..., k])
-        out = np.einsum("mbk,mbkj->mbj", powers, coefficients)
+        out = np.einsum("mbk,mbkj->mbj", powers_of(theta, self.degree), coefficients)
         if any_before:
             self._from_history(out, before, t_delayed)
         return out
@@ -197,15 +200,3 @@ class TraceHistory:
         for (i, b), t in zip(np.argwhere(before), t_delayed[before].tolist(), strict=True):
             values = np.asarray(self._history(t), dtype=float).reshape(-1)[b * nb : (b + 1) * nb]
             out[i, b] = values[:width]
-
-    def __call__(self, times: np.ndarray) -> np.ndarray:
-        """Every trace at each of `times` (committed pieces only): shape (B nb, len(times))."""
-        times = np.asarray(times, dtype=float).ravel()
-        out = np.empty((self.batch * self.nb, times.size))
-        no_overlap = np.zeros(self.batch, dtype=np.intp)
-        for start in range(0, times.size, _CHUNK):
-            chunk = times[start : start + _CHUNK]
-            grid = np.broadcast_to(chunk[:, None], (chunk.size, self.batch))
-            values = self.lookup(grid, no_overlap, full=True)
-            out[:, start : start + chunk.size] = values.reshape(chunk.size, -1).T
-        return out

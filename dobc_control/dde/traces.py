@@ -29,7 +29,7 @@ from .linear import LinearRHS
 from .setup import DDESetup, check_arguments
 from .solver import DDEResult
 from .stepper import _FP_MAX, _FP_TOL, _MAX_FACTOR, _MIN_FACTOR, _SAFETY
-from .trace_history import TraceHistory
+from .trace_history import TraceHistory, powers_of
 
 __all__ = ["MatrixOperators", "TraceStepper", "solve_dde_traces"]
 
@@ -116,6 +116,40 @@ class TraceStepper:
         else:
             self.h = self._initial_step(setup)
         self._h_natural = self.h.copy()
+        self._init_output(setup.t_eval)
+
+    # ------------------------------------------------------------------ output
+    def _init_output(self, t_eval: np.ndarray) -> None:
+        """Each trace's ``t_eval`` points are filled as its steps are accepted, from the
+        step's own continuous extension (no search of the stored pieces)."""
+        self._t_eval = t_eval
+        # one spare row past the end takes the writes of empty output slots
+        self._out = np.empty((self.batch * t_eval.size + 1, self.nb))
+        self._filled = np.full(self.batch, int(np.searchsorted(t_eval, self.t[0], "right")))
+        start = self._rows_out = np.arange(self.batch) * t_eval.size
+        for i in range(int(self._filled[0])):  # points at t0 itself
+            self._out[start + i] = self.y
+
+    def _fill_output(self, accept: np.ndarray, t_old: np.ndarray, dense: np.ndarray) -> None:
+        t_eval, filled = self._t_eval, self._filled
+        end = np.searchsorted(t_eval, self.t, "right")
+        count = np.where(accept, end - filled, 0)
+        most = int(count.max())
+        if most == 0:
+            return
+        slots = np.arange(most)
+        idx = np.minimum(filled[:, None] + slots, t_eval.size - 1)
+        valid = slots < count[:, None]
+        theta = (t_eval[idx] - t_old[:, None]) / (self.t - t_old)[:, None]
+        values = np.matmul(powers_of(theta, dense.shape[1] - 1), dense)
+        self._out[np.where(valid, self._rows_out[:, None] + idx, -1)] = values
+        self._filled = np.where(accept, end, filled)
+
+    def output(self) -> tuple[np.ndarray, np.ndarray]:
+        """The ``t_eval`` points every trace has reached and the states there, (B nb, T)."""
+        reached = int(self._filled.min())
+        y = self._out[:-1].reshape(self.batch, -1, self.nb)[:, :reached]
+        return self._t_eval[:reached], np.transpose(y, (0, 2, 1)).reshape(-1, reached)
 
     # ------------------------------------------------------------------ pieces
     def _delayed(self, times: np.ndarray) -> np.ndarray:
@@ -201,7 +235,8 @@ class TraceStepper:
         y_new = self._stages(times, td, overlap, hs)
         # every pass's continuous extension goes to the provisional pieces: the next pass of an
         # overlapping step reads it, and an accepted step commits it
-        self.history.write_steps(self._dense(hs))
+        self._last_dense = self._dense(hs)
+        self.history.write_steps(self._last_dense)
         if overlap.any():
             undecided, failed = self._fixed_point(overlap, y_new)
             decide = active & ~undecided
@@ -303,8 +338,9 @@ class TraceStepper:
         """Commit the accepted steps, move them on and choose their next steps."""
         self.history.commit(accept)
         self.naccept += accept
-        t_new = self._t_new
-        self.t = np.where(accept, t_new, self.t)
+        t_new, t_old = self._t_new, self.t
+        self.t = np.where(accept, t_new, t_old)
+        self._fill_output(accept, t_old, self._last_dense)
         rows = accept[:, None]
         self.y = np.where(rows, y_new, self.y)
         np.copyto(self._K[0], self._K[self._s], where=rows)
@@ -425,20 +461,19 @@ def solve_dde_traces(
     if setup.method.implicit:
         raise ValueError(f"method must be an explicit pair; got {setup.method.name!r}")
     _check_per_trace_delays(setup)
+    delay_at = None if setup.delays.const is not None else setup.delays.funcs[0]
     bps = locate_trace_breakpoints(
         setup.t0, setup.tf, setup.discontinuities, setup.delays, setup.max_breakpoint_order,
-        setup.tau_max,
+        setup.tau_max, delay_at,
     )  # fmt: skip
     stepper = TraceStepper(setup, bps)
 
     def result(status: int, message: str) -> DDEResult:
-        reached = float(stepper.t.min())
-        te = setup.t_eval
-        keep = te[te <= reached] if status else te
+        t_out, y_out = stepper.output()
         merged = np.unique(np.concatenate([np.empty(0), *bps]))
         return DDEResult(
-            t=keep,
-            y=stepper.history(keep),
+            t=t_out,
+            y=y_out,
             sol=None,
             nfev=stepper.nfev,
             naccept=int(stepper.naccept.max()),
