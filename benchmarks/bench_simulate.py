@@ -14,11 +14,12 @@ output on 2001 points). Measured side by side in one run, medians of several:
   path (the same right-hand side as a plain function);
 * the stepper's pairs on simulate's own call (its ``LinearRHS``, same tolerances): Dormand-Prince
   5(4) (simulate's) against Tsitouras 5(4), time, evaluations and error against the reference;
-* Monte Carlo: 64 traces in vectorised batches against 16 single simulations, both of the
-  paper's loop and of 16 of the campaign's own traces (the latter are dearer: the extreme
-  delays sweep down to zero, so their steps iterate).
+* Monte Carlo (issue 13, item 2): ``monte_carlo`` of 16, 64 and 256 traces (one batch each,
+  every trace with its own step sizes) against single ``simulate`` runs of the campaign's own
+  traces, as "B traces cost k single simulations" and the per-trace cost, with the shared-step
+  batch it replaced (``solve_dde(batch=64)``) alongside.
 
-Run:  python benchmarks/bench_simulate.py [--repeats 7]
+Run:  python benchmarks/bench_simulate.py [--repeats 7] [--monte-carlo]
 """
 
 from __future__ import annotations
@@ -125,9 +126,15 @@ def stiff_design(plant, exo, printed, repeats):
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeats", type=int, default=7)
+    parser.add_argument(
+        "--monte-carlo", action="store_true", help="only the Monte Carlo figures (issue 13, item 2)"
+    )
     args = parser.parse_args()
     plant, exo = fighter.plant(), fighter.exosystem()
     design = dc.ControllerObserver.from_gains(plant, exo, fighter.K_PRINTED, fighter.L_PRINTED)
+    if args.monte_carlo:
+        monte_carlo_against_singles(plant, exo, design, args.repeats)
+        return
 
     def ours(rtol=1e-6, atol=1e-9):
         return dc.simulate(plant, exo, design, T, t_eval=T_EVAL, rtol=rtol, atol=atol, **INITIAL)
@@ -217,41 +224,83 @@ def main() -> None:
     pairs_of_methods(rhs, z0, plant, z_rk4, args.repeats)
     stiff_design(plant, exo, design, args.repeats)
 
+    monte_carlo_against_singles(plant, exo, design, max(3, args.repeats // 2))
+
+
+def monte_carlo_against_singles(plant, exo, design, repeats, sizes=(16, 64, 256)):
+    """The issue's figure: ``monte_carlo`` of B traces (one batch of B) against single
+    ``simulate`` runs of the same traces, measured side by side, interleaved.
+
+    The denominator is the median single-run time of the campaign's own traces (16 of them,
+    alternately smooth and extreme) times B: "B traces cost k single simulations".  The
+    shared-step batch (``solve_dde(batch=B)`` on the same batched loop, every trace at the
+    step size of the worst) is timed alongside at B = 64, as the reference it replaces.
+    """
     kw = {"x0": fighter.X0, "xi0": fighter.XI0, "dhat0": fighter.D_HAT0}
+    own = dc.sample_traces(plant, max(sizes), seed=0, T=T)
 
-    def campaign():
-        return dc.monte_carlo(plant, exo, design, 64, seed=0, progress=False, T=T, **kw)
-
-    def sixteen():
-        for _ in range(16):
-            dc.simulate(plant, exo, design, T, **kw)
-
-    own = dc.sample_traces(plant, 16, seed=0)
-
-    def sixteen_own():
-        for sample in own:
-            dc.simulate(plant.replace(tau=sample.tau, F=sample.F), exo, design, T, **kw)
-
-    mc = {"campaign": campaign, "paper": sixteen, "own": sixteen_own}
-    mc_times = {key: [] for key in mc}
-    for _ in range(max(3, args.repeats // 2)):
-        for key, call in mc.items():
+    def singles():
+        times = []
+        for sample in own[:16]:
             start = time.perf_counter()
-            call()
-            mc_times[key].append(time.perf_counter() - start)
-    m = {key: statistics.median(v) for key, v in mc_times.items()}
+            dc.simulate(plant.replace(tau=sample.tau, F=sample.F), exo, design, T, **kw)
+            times.append(time.perf_counter() - start)
+        return statistics.median(times)
+
+    def campaign(B):
+        return dc.monte_carlo(plant, exo, design, B, seed=0, progress=False, T=T,
+                              batch_size=B, **kw)  # fmt: skip
+
+    shared = shared_step_batch(plant, exo, design, own[:64], kw)
+    single, batch = [], {B: [] for B in sizes}
+    shared_times = []
+    campaign(16)
+    for _ in range(repeats):  # interleaved, so that drift in the load falls on all alike
+        single.append(singles())
+        for B in sizes:
+            start = time.perf_counter()
+            campaign(B)
+            batch[B].append(time.perf_counter() - start)
+        start = time.perf_counter()
+        shared()
+        shared_times.append(time.perf_counter() - start)
+    med = statistics.median(single)
     print(
-        f"Monte Carlo, 64 traces (32 smooth + 32 extreme, in batches): {m['campaign']:.2f} s "
-        f"(target: at most 16 single simulations)"
+        f"Monte Carlo against single simulations of the same traces (medians of {repeats}, "
+        f"interleaved; a single run of the campaign's own traces: {1e3 * med:.1f} ms):"
     )
+    for B in sizes:
+        k = statistics.median([b / s for b, s in zip(batch[B], single, strict=True)])
+        print(
+            f"  {B:3d} traces, one batch: {1e3 * statistics.median(batch[B]):7.1f} ms = "
+            f"{k:5.2f} single simulations; per trace {k / B:.3f} of a single run"
+        )
+    k64 = statistics.median([b / s for b, s in zip(batch[64], single, strict=True)])
+    k_shared = statistics.median([b / s for b, s in zip(shared_times, single, strict=True)])
+    print(f"  issue 13, item 2: 64 traces cost {k64:.2f} single simulations (target: at most 4)")
     print(
-        f"  16 single simulations of the paper's loop:           {m['paper']:.2f} s, "
-        f"ratio {m['campaign'] / m['paper']:.2f}"
+        f"  the shared-step batch (solve_dde batch=64, same loop): {k_shared:.2f} single "
+        "simulations"
     )
-    print(
-        f"  16 single simulations of the campaign's own traces:  {m['own']:.2f} s, "
-        f"ratio {m['campaign'] / m['own']:.2f}"
-    )
+
+
+def shared_step_batch(plant, exo, design, samples, kw):
+    """A callable running `samples` as one shared-step batch (``solve_dde(batch=B)``)."""
+    from dobc_control.analysis import montecarlo as mc
+    from dobc_control.profiles import stack_delays
+
+    loop = mc._without_callables(closed_loop(plant, exo, design))
+    z0 = mc._initial_state(loop, exo, design, kw["x0"], fighter.XI0, kw["dhat0"], None)
+    rhs = mc._BatchLoopRHS(loop, [s.F for s in samples])
+    tau = stack_delays([s.tau for s in samples])
+    switches = sorted({float(t) for s in samples if hasattr(s.F, "switches") for t in s.F.switches})
+
+    def run():
+        return solve_dde(rhs, (0.0, T), np.tile(z0, len(samples)), tau, batch=len(samples),
+                         tau_max=plant.tau_max, t_eval=T_EVAL, discontinuities=switches,
+                         track_discontinuities=0)  # fmt: skip
+
+    return run
 
 
 if __name__ == "__main__":

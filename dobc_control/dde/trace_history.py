@@ -46,8 +46,12 @@ class TraceHistory:
     lead : int, optional
         The delayed lookups (:meth:`lookup`) read only the first `lead` states of each trace
         (default all), which are kept in a storage of their own.
+    window : float or None, optional
+        Keep only the pieces needed for arguments ``>= t - window`` (the largest delay): when
+        the storage fills, each trace drops its older pieces; ``None`` keeps everything.
     capacity : int, optional
-        Initial number of pieces per trace (the storage doubles when a trace fills it).
+        Initial number of pieces per trace (the storage doubles when dropping does not free
+        a quarter of it).
 
     Notes
     -----
@@ -64,12 +68,15 @@ class TraceHistory:
         history: Callable[[float], np.ndarray] | np.ndarray,
         degree: int,
         lead: int | None = None,
+        window: float | None = None,
         capacity: int = 64,
     ) -> None:
         self.t0, self.tf = float(t0), float(tf)
         self.batch, self.nb = y0.shape
         self.degree = int(degree)
         self.lead = self.nb if lead is None else int(lead)
+        self.window = window
+        self._dropped = np.zeros(self.batch, dtype=bool)  # traces that dropped pieces
         self._history = history if callable(history) else None
         self._hconst = None if callable(history) else np.asarray(history, float).reshape(y0.shape)
         self._rows = np.arange(self.batch)
@@ -161,9 +168,36 @@ class TraceHistory:
         if self._n_commits + 1 >= self._cap:
             # no trace holds more pieces than there were commits
             top = int(self._np.max())
-            if top + 1 >= self._cap:
+            if top + 1 >= self._cap and not self._drop_old():
                 self._alloc(2 * self._cap, keep=top)
-            self._n_commits = top
+            self._n_commits = int(self._np.max())
+
+    def _drop_old(self) -> bool:
+        """Drop each trace's pieces that end more than `window` before its last one; whether
+        that freed a quarter of the storage."""
+        if self.window is None:
+            return False
+        cap, npc = self._cap, self._np
+        cut = self._tb[self._rows, npc] - self.window
+        drop = (self._tb[:, 1:] < cut[:, None]).sum(axis=1)
+        if int((npc - drop).max()) + 2 > (3 * cap) // 4:
+            return False
+        # row b moves left by drop[b]; its provisional piece (a trace may be mid-iteration)
+        # moves along, the entries past it become the sentinel again
+        shift = drop[:, None] + np.arange(cap)
+        pieces = np.minimum(shift, cap - 1)
+        self._c[:] = np.take_along_axis(self._c, pieces[:, :, None, None], axis=1)
+        if self._c_lead is not self._c:
+            self._c_lead[:] = np.take_along_axis(self._c_lead, pieces[:, :, None, None], axis=1)
+        self._ih[:] = np.take_along_axis(self._ih, pieces, axis=1)
+        ends = np.minimum(np.append(shift, drop[:, None] + cap, axis=1), cap)
+        tb = np.take_along_axis(self._tb, ends, axis=1)
+        tb[np.arange(cap + 1) > (npc - drop + 1)[:, None]] = self.tf + 1.0
+        self._tb[:] = tb
+        self._keys[:] = (tb + self._offset[:, None]).ravel()
+        self._np = npc - drop
+        self._dropped |= drop > 0
+        return True
 
     # ----------------------------------------------------------------- lookups
     def lookup(self, t_delayed: np.ndarray, overlap: np.ndarray) -> np.ndarray:
@@ -187,6 +221,11 @@ class TraceHistory:
         coefficients = c.reshape(-1, *c.shape[2:])[piece]
         out = np.einsum("mbk,mbkj->mbj", powers_of(theta, self.degree), coefficients)
         if any_before:
+            if (before & self._dropped).any():
+                raise ValueError(
+                    f"a delayed time lies more than tau_max = {self.window} before its trace's "
+                    "time: the delay exceeded tau_max"
+                )
             self._from_history(out, before, t_delayed)
         return out
 

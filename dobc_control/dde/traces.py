@@ -87,7 +87,9 @@ class TraceStepper:
         if not callable(history):
             history = np.asarray(history, float).reshape(B, nb)
         lead = getattr(setup.fun, "delayed_width", None)
-        self.history = TraceHistory(setup.t0, setup.tf, self.y, history, rk.degree(), lead)
+        self.history = TraceHistory(
+            setup.t0, setup.tf, self.y, history, rk.degree(), lead, setup.window
+        )
         self._K = np.zeros((s + 1, B, nb))
         self._Kf = self._K.reshape(s + 1, B * nb)
         self.nfev = 0
@@ -123,12 +125,12 @@ class TraceStepper:
         """Each trace's ``t_eval`` points are filled as its steps are accepted, from the
         step's own continuous extension (no search of the stored pieces)."""
         self._t_eval = t_eval
-        # one spare row past the end takes the writes of empty output slots
-        self._out = np.empty((self.batch * t_eval.size + 1, self.nb))
+        # laid out as the result, (B, nb, T); a spare trace B takes the empty slots' writes
+        self._out = np.empty((self.batch + 1, self.nb, t_eval.size))
+        self._rows_b = np.arange(self.batch)[:, None]
         self._filled = np.full(self.batch, int(np.searchsorted(t_eval, self.t[0], "right")))
-        start = self._rows_out = np.arange(self.batch) * t_eval.size
-        for i in range(int(self._filled[0])):  # points at t0 itself
-            self._out[start + i] = self.y
+        self._out[: self.batch, :, : self._filled[0]] = self.y[:, :, None]
+        self._spare = np.full(self.batch, self.batch)
 
     def _fill_output(self, accept: np.ndarray, t_old: np.ndarray, dense: np.ndarray) -> None:
         t_eval, filled = self._t_eval, self._filled
@@ -139,17 +141,17 @@ class TraceStepper:
             return
         slots = np.arange(most)
         idx = np.minimum(filled[:, None] + slots, t_eval.size - 1)
-        valid = slots < count[:, None]
         theta = (t_eval[idx] - t_old[:, None]) / (self.t - t_old)[:, None]
-        values = np.matmul(powers_of(theta, dense.shape[1] - 1), dense)
-        self._out[np.where(valid, self._rows_out[:, None] + idx, -1)] = values
+        values = np.matmul(powers_of(theta, dense.shape[1] - 1), dense)  # (B, slots, nb)
+        traces = np.where(slots < count[:, None], self._rows_b, self._spare[:, None])
+        self._out[traces, :, idx] = values
         self._filled = np.where(accept, end, filled)
 
     def output(self) -> tuple[np.ndarray, np.ndarray]:
         """The ``t_eval`` points every trace has reached and the states there, (B nb, T)."""
         reached = int(self._filled.min())
-        y = self._out[:-1].reshape(self.batch, -1, self.nb)[:, :reached]
-        return self._t_eval[:reached], np.transpose(y, (0, 2, 1)).reshape(-1, reached)
+        y = self._out[: self.batch, :, :reached].reshape(-1, reached)
+        return self._t_eval[:reached], y
 
     # ------------------------------------------------------------------ pieces
     def _delayed(self, times: np.ndarray) -> np.ndarray:
