@@ -86,6 +86,7 @@ def test_traces_equal_their_single_runs(method):
     kw = dict(method=method, rtol=1e-7, atol=1e-10, t_eval=t_eval, tau_max=0.8)
     sol = solve_dde_traces(rhs, (0.0, 12.0), history, tau, batch=B, **kw)
     assert sol.success and sol.nfixed_point > 0
+    assert sol.stored_pieces < sol.naccept  # pieces older than tau_max were dropped on the way
     for b in range(B):
         one = solve_dde(rhs.single(b), (0.0, 12.0), np.array([1.0, 0.0]), delays[b], **kw)
         np.testing.assert_allclose(sol.y[2 * b : 2 * b + 2], one.y, rtol=0, atol=1e-9)
@@ -137,6 +138,11 @@ def test_arguments_are_checked():
         )
     with pytest.raises(ValueError, match="batch"):
         solve_dde_traces(ConstantDelayed(), (0, 1), np.ones(3), 0.5, batch=2, t_eval=t_eval)
+    tau = DelayStack(np.full(2, 0.4), np.full(2, 0.4), np.ones(2), np.zeros(2))
+    with pytest.raises(ValueError, match="tau_max"):
+        solve_dde_traces(
+            ConstantDelayed(), (0, 1), np.ones(2), tau, batch=2, t_eval=t_eval, tau_max=0.5
+        )
 
 
 @pytest.mark.parametrize("max_order", [2, 4])
@@ -153,6 +159,8 @@ def test_breakpoints_refined_together_equal_brentq_one_by_one(max_order):
     disc = [1.5, 4.0, 7.25]
     by_brentq = locate_trace_breakpoints(0.0, 10.0, disc, delays, max_order, 1.0)
     together = locate_trace_breakpoints(0.0, 10.0, disc, delays, max_order, 1.0, tau)
-    for a, b in zip(by_brentq, together, strict=True):
+    for (a, order_a), (b, order_b) in zip(by_brentq, together, strict=True):
         assert a.size == b.size > 3
         np.testing.assert_allclose(b, a, rtol=0, atol=1e-12)
+        np.testing.assert_array_equal(order_b, order_a)
+        assert set(order_a) == set(range(1, max_order + 1))

@@ -234,25 +234,24 @@ def locate_trace_breakpoints(
     max_order: int,
     tau_max: float | None,
     delay_at: Callable[[np.ndarray], np.ndarray] | None = None,
-) -> list[np.ndarray]:
-    """Each trace's own breakpoints in ``(t0, tf)`` (batch mode), for traces that take their
-    own steps: the arguments and the propagation of :func:`locate_breakpoints`, without the
-    merging of the traces' sets.
+) -> list[tuple[np.ndarray, np.ndarray]]:
+    """Each trace's own breakpoints in ``(t0, tf)`` and their orders (batch mode), for traces
+    that take their own steps: the arguments and the propagation of
+    :func:`locate_breakpoints`, without the merging of the traces' sets.
 
     With `delay_at` (the delays at per-trace times: ``delay_at(times)[i, b]`` is trace b's
     delay at ``times[i, b]``), the crossings of all traces are refined together, by bisection
     to the precision of :func:`scipy.optimize.brentq`, instead of one root at a time.
     """
     if max_order <= 0:
-        times = locate_breakpoints(t0, tf, discontinuities, delays, 0, tau_max)[0]
-        return [times] * delays.batch
+        return [locate_breakpoints(t0, tf, discontinuities, delays, 0, tau_max)] * delays.batch
     seeds = _seeds(t0, tf, discontinuities)
     tol = _tolerance(t0, tf)
     if delay_at is None or delays.const is not None:
         groups = _by_trace(t0, tf, seeds, delays, max_order, tau_max)
     else:
         groups = _propagate_together(t0, tf, seeds, delays, max_order, tau_max, delay_at)
-    return [_as_arrays(group, tol)[0] for group in groups]
+    return [_as_arrays(group, tol) for group in groups]
 
 
 def _propagate_together(t0, tf, seeds, delays, max_order, tau_max, delay_at):

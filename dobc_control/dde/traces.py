@@ -438,7 +438,8 @@ def solve_dde_traces(
     DDEResult
         As :func:`~dobc_control.dde.solve_dde`'s; ``naccept``, ``nreject`` and
         ``nfixed_point`` are the largest over the traces, ``nfev`` counts the batch's passes
-        (each evaluates every trace's stages) and ``breakpoints`` holds every trace's.
+        (each evaluates every trace's stages) and ``breakpoints`` holds every trace's (with
+        the lowest order where traces share one).
 
     Raises
     ------
@@ -468,11 +469,15 @@ def solve_dde_traces(
         setup.t0, setup.tf, setup.discontinuities, setup.delays, setup.max_breakpoint_order,
         setup.tau_max, delay_at,
     )  # fmt: skip
-    stepper = TraceStepper(setup, bps)
+    stepper = TraceStepper(setup, [times for times, _ in bps])
 
     def result(status: int, message: str) -> DDEResult:
         t_out, y_out = stepper.output()
-        merged = np.unique(np.concatenate([np.empty(0), *bps]))
+        lowest: dict[float, int] = {}
+        for times, orders in bps:
+            for t, o in zip(times.tolist(), orders.tolist(), strict=True):
+                lowest[t] = min(o, lowest.get(t, o))
+        merged = np.array(sorted(lowest))
         return DDEResult(
             t=t_out,
             y=y_out,
@@ -482,7 +487,7 @@ def solve_dde_traces(
             nreject=int(stepper.nreject.max()),
             nfixed_point=int(stepper.nfixed_point.max()),
             breakpoints=merged,
-            breakpoint_orders=np.zeros(merged.size, dtype=int),
+            breakpoint_orders=np.array([lowest[t] for t in merged.tolist()], dtype=int),
             stored_pieces=int(stepper.history.n_pieces.max()),
             status=status,
             message=message,
