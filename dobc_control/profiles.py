@@ -539,12 +539,20 @@ class GroupedStack:
         batch = sum(r.size for r in self.rows)
         per_trace = _per_trace(times, batch)
         out = None
-        for stack, rows in zip(self.stacks, self.rows, strict=True):
+        for stack, rows in zip(self.stacks, self._where, strict=True):
             part = stack.at_times(times[:, rows] if per_trace else times)
             if out is None:
                 out = np.empty((part.shape[0], batch, *part.shape[2:]))
             out[:, rows] = part
         return out
+
+    def __post_init__(self) -> None:
+        # a kind's traces that follow one another are a slice (a view, not a gather)
+        where = tuple(
+            slice(int(r[0]), int(r[-1]) + 1) if r.size and np.all(np.diff(r) == 1) else r
+            for r in self.rows
+        )
+        object.__setattr__(self, "_where", where)
 
     def __call__(self, t: float) -> NDArray:
         """Every F_b at `t`, shape (B, p, r)."""

@@ -24,7 +24,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from .breakpoints import locate_trace_breakpoints
-from .delays import DelaySpec, clamp_delayed_times
+from .delays import NEG_TAU, DelaySpec, clamp_delayed_times
 from .linear import LinearRHS
 from .setup import DDESetup, check_arguments
 from .solver import DDEResult
@@ -81,6 +81,8 @@ class TraceStepper:
         self._atol = np.broadcast_to(np.asarray(setup.atol, float), (setup.n,)).reshape(B, nb)
         self._max_step, self._blowup, self._tf = setup.max_step, setup.blowup, setup.tf
         self._max_steps = setup.max_steps
+        # a delay function may return round-off below zero (clamp_delayed_times' allowance)
+        self._neg_tau = -NEG_TAU * max(1.0, abs(setup.t0), abs(setup.tf))
         self.y = setup.y0.reshape(B, nb).copy()
         self.t = np.full(B, setup.t0)
         history = setup.history
@@ -162,10 +164,12 @@ class TraceStepper:
         """``t - tau_b(t)`` at per-trace times (m, B), checked and clamped to at most ``t``."""
         delays = self._delays
         if delays.const is not None:
-            td = times - delays.const
-        else:
-            td = times - np.asarray(delays.funcs[0](times), dtype=float)
-        return clamp_delayed_times(td.ravel(), times.ravel()).reshape(times.shape)
+            return times - delays.const  # checked once, >= 0
+        tau = np.asarray(delays.funcs[0](times), dtype=float)
+        if not tau.min() >= self._neg_tau:  # also catches nan
+            clamp_delayed_times((times - tau).ravel(), times.ravel())  # raises, naming the time
+        td = times - tau
+        return np.minimum(td, times, out=td)
 
     def _operators(self, times: np.ndarray):
         self.nfev += 1
