@@ -71,10 +71,11 @@ def test_each_trace_meets_its_method_of_steps_solution():
 
 
 @pytest.mark.parametrize("method", ["RK45", "TSIT5", "RK23"])
-def test_traces_equal_their_single_runs(method):
+def test_traces_equal_their_single_runs_to_the_tolerance(method):
     # delays that vanish periodically: the traces iterate their overlapping steps at different
-    # times; each trace takes its single run's steps, so the two agree far inside the
-    # tolerance (to round-off, amplified a little by the fixed-point iterations)
+    # times. Each trace, with its own step-size control, breakpoints and fixed-point
+    # iteration, must equal its single run to the tolerance, and be as accurate as it against
+    # a reference 10^5 times tighter
     B = 5
     rng = np.random.default_rng(2)
     rhs = Oscillators(rng.uniform(0.5, 1.5, B), rng.uniform(0.5, 3.0, B))
@@ -83,13 +84,19 @@ def test_traces_equal_their_single_runs(method):
     tau = SinusoidalDelay.stack(delays)
     history = np.tile([1.0, 0.0], B)
     t_eval = np.linspace(0.0, 12.0, 301)
-    kw = dict(method=method, rtol=1e-7, atol=1e-10, t_eval=t_eval, tau_max=0.8)
-    sol = solve_dde_traces(rhs, (0.0, 12.0), history, tau, batch=B, **kw)
+    rtol = 1e-7
+    kw = dict(rtol=rtol, atol=1e-10, t_eval=t_eval, tau_max=0.8)
+    sol = solve_dde_traces(rhs, (0.0, 12.0), history, tau, batch=B, method=method, **kw)
     assert sol.success and sol.nfixed_point > 0
     assert sol.stored_pieces < sol.naccept  # pieces older than tau_max were dropped on the way
+    y0 = np.array([1.0, 0.0])
     for b in range(B):
-        one = solve_dde(rhs.single(b), (0.0, 12.0), np.array([1.0, 0.0]), delays[b], **kw)
-        np.testing.assert_allclose(sol.y[2 * b : 2 * b + 2], one.y, rtol=0, atol=1e-9)
+        one = solve_dde(rhs.single(b), (0.0, 12.0), y0, delays[b], method=method, **kw)
+        ref = solve_dde(rhs.single(b), (0.0, 12.0), y0, delays[b], **{**kw, "rtol": 1e-12,
+                        "atol": 1e-15})  # fmt: skip
+        mine = sol.y[2 * b : 2 * b + 2]
+        np.testing.assert_allclose(mine, one.y, rtol=0, atol=10 * rtol)
+        assert np.abs(mine - ref.y).max() <= 2 * np.abs(one.y - ref.y).max() + 1e-9
 
 
 def test_a_trace_does_not_depend_on_its_companions():

@@ -3,8 +3,8 @@
 Each trace draws an uncertainty realisation F(t) with ||F(t)|| <= 1 and a delay profile tau(t)
 in [0, tau_max] with rate at most tau_rate, from its own seed, so a trace is the same whichever
 batch or machine computes it. Traces are stepped together in vectorised batches (one
-:func:`~dobc_control.dde.solve_dde_traces` call per batch: each trace with its own delay and
-its own step sizes, as its single run would take them), and batches can be spread over any
+:func:`~dobc_control.dde.solve_dde_traces` call per batch: each trace with its own delay, step
+sizes, error control and breakpoints, as in a single run), and batches can be spread over any
 :class:`concurrent.futures.Executor`: a process pool, or a Dask cluster through
 ``dask.distributed.Client.get_executor()``.
 

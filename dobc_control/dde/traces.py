@@ -2,12 +2,12 @@
 
 ``solve_dde(..., batch=B)`` steps its traces together with one step size, the one the worst
 trace allows, and iterates a step whenever one trace's delay is shorter than it.  Here every
-trace is the single run of :class:`~dobc_control.dde.stepper.RungeKuttaDDE` (its own step
-size and PI control, its own breakpoints, its own fixed-point iteration of overlapping
-steps), and the traces only share the arithmetic: each pass of :meth:`TraceStepper.step`
-evaluates one stage set for every unfinished trace, which is a fresh attempt for some traces
-and a further fixed-point pass for others.  A pass costs about what a pass of the shared-step
-batch costs, and the number of passes is that of the trace that needs most.
+trace is stepped by the method of :class:`~dobc_control.dde.stepper.RungeKuttaDDE` on its own
+(its own step size and PI control, its own breakpoints, its own fixed-point iteration of
+overlapping steps), and the traces only share the arithmetic: each pass of
+:meth:`TraceStepper.step` evaluates one stage set for every unfinished trace, which is a fresh
+attempt for some traces and a further fixed-point pass for others.  The number of passes is
+that of the trace that needs most.
 
 The right-hand side is a :class:`~dobc_control.dde.LinearRHS` whose ``stage_matrices``
 accepts per-trace times: given ``times`` of shape (m, B) it returns trace ``b``'s
@@ -432,8 +432,8 @@ def solve_dde_traces(
     The arguments are those of :func:`~dobc_control.dde.solve_dde` in batch mode (the state
     is B equal blocks; trace ``b``'s delay is column ``b``), with the differences of the
     module docstring: `fun` accepts per-trace times, `t_eval` is required, and each trace is
-    stepped as its own single run would be (its own error control, breakpoints and
-    fixed-point iteration), so it equals that run to round-off.  ``track_discontinuities``
+    stepped on its own (its own error control, breakpoints and fixed-point iteration), so it
+    meets the tolerance as its single run does.  ``track_discontinuities``
     defaults to ``True``, as for a single run: a trace's breakpoints cost no other trace a
     step.
 
