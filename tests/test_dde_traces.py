@@ -171,3 +171,37 @@ def test_breakpoints_refined_together_equal_brentq_one_by_one(max_order):
         np.testing.assert_allclose(b, a, rtol=0, atol=1e-12)
         np.testing.assert_array_equal(order_b, order_a)
         assert set(order_a) == set(range(1, max_order + 1))
+
+
+def test_without_tau_max_every_piece_is_kept_and_the_storage_grows():
+    rng = np.random.default_rng(7)
+    rhs = Oscillators(rng.uniform(0.5, 1.5, 3), rng.uniform(0.5, 3.0, 3))
+    delays = [SinusoidalDelay(0.3, 0.2, 1.0, p) for p in rng.uniform(0, 6, 3)]
+    t_eval = np.linspace(0.0, 15.0, 151)
+    kw = dict(rtol=1e-8, atol=1e-11, t_eval=t_eval)
+    sol = solve_dde_traces(
+        rhs, (0.0, 15.0), np.tile([1.0, 0.0], 3), SinusoidalDelay.stack(delays), batch=3, **kw
+    )
+    assert sol.stored_pieces == sol.naccept > 64  # past the initial capacity of 64 pieces
+    for b in range(3):
+        one = solve_dde(rhs.single(b), (0.0, 15.0), np.array([1.0, 0.0]), delays[b], **kw)
+        np.testing.assert_allclose(sol.y[2 * b : 2 * b + 2], one.y, rtol=0, atol=1e-7)
+
+
+def test_a_history_function_and_a_delay_vanishing_at_t0():
+    # tau_b(0) = 0: the very first step overlaps its delay (the tangent line is its guess); the
+    # past is a function of time, read per trace before t0
+    rng = np.random.default_rng(8)
+    rhs = Oscillators(rng.uniform(0.5, 1.5, 2), rng.uniform(0.5, 3.0, 2))
+    delays = [SinusoidalDelay(0.3, 0.3, w, -np.pi / 2) for w in (1.0, 1.7)]
+
+    def past(t):
+        return np.tile([np.cos(t), -np.sin(t)], 2)
+
+    t_eval = np.linspace(0.0, 6.0, 61)
+    kw = dict(rtol=1e-8, atol=1e-11, t_eval=t_eval, tau_max=0.6)
+    sol = solve_dde_traces(rhs, (0.0, 6.0), past, SinusoidalDelay.stack(delays), batch=2, **kw)
+    assert sol.success
+    for b in range(2):
+        one = solve_dde(rhs.single(b), (0.0, 6.0), lambda t: past(t)[:2], delays[b], **kw)
+        np.testing.assert_allclose(sol.y[2 * b : 2 * b + 2], one.y, rtol=0, atol=1e-7)
