@@ -158,9 +158,9 @@ def functional(v: Mapping, x: np.ndarray, e: np.ndarray, integral: np.ndarray) -
     )
 
 
-def solve_level(data, alpha, *, bound: float = 1e4) -> float:
-    """The optimum t of the design's problem (minimise t: M <= t I, X, P1_bar, P2 >= -t I,
-    ||Z||_F <= bound), modelled in CVXPY on :func:`lmi14_by_terms` and solved by Clarabel."""
+def level_problem(data, alpha, *, bound: float = 1e4) -> tuple[cp.Problem, cp.Variable]:
+    """The design's problem (minimise t: M <= t I, X, P1_bar, P2 >= -t I, ||Z||_F <= bound)
+    modelled in CVXPY on :func:`lmi14_by_terms`, and its level t."""
     n, m, q, _, _ = data.sizes
     u = {
         "X": cp.Variable((n, n), symmetric=True),
@@ -179,7 +179,12 @@ def solve_level(data, alpha, *, bound: float = 1e4) -> float:
     constraints = [t * np.eye(M.shape[0]) - M >> 0]
     constraints += [u[k] + t * np.eye(u[k].shape[0]) >> 0 for k in ("X", "P1_bar", "P2")]
     constraints += [cp.norm(z, "fro") <= bound for z in u.values()]
-    problem = cp.Problem(cp.Minimize(t), constraints)
+    return cp.Problem(cp.Minimize(t), constraints), t
+
+
+def solve_level(data, alpha, *, bound: float = 1e4) -> float:
+    """The optimum t of :func:`level_problem`, solved by Clarabel through CVXPY."""
+    problem, t = level_problem(data, alpha, bound=bound)
     problem.solve(solver=cp.CLARABEL)
     if problem.status not in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE):
         raise RuntimeError(f"the reference model did not solve: {problem.status}")

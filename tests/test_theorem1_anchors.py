@@ -10,9 +10,11 @@ independent CVXPY model of (14) reaches.
 
 from __future__ import annotations
 
+import cvxpy as cp
 import lmi14_reference as ref
 import numpy as np
 import pytest
+import scipy.sparse as sp
 from scipy.integrate import cumulative_trapezoid
 from scipy.interpolate import CubicSpline
 from scipy.optimize import brentq
@@ -20,6 +22,7 @@ from scipy.optimize import brentq
 import dobc_control as dc
 from dobc_control.examples import fighter
 from dobc_control.lmi.certificate import lmi14_matrix
+from dobc_control.lmi.clarabel import problem_to_clarabel
 from dobc_control.lmi.data import Theorem1Data
 from dobc_control.lmi.theorem1 import build_theorem1_problem
 from dobc_control.profiles import (
@@ -189,6 +192,67 @@ def test_random_plant_levels_match_the_cvxpy_model(random_designs):
         # the CVXPY model may stop a little short of the optimum when unknowns near the bound
         assert design.max_eig == pytest.approx(ref.solve_level(data, design.alpha), abs=1e-4)
         assert design.max_eig == pytest.approx(margin_by_the_proof(data, design), abs=1e-9)
+
+
+def _nonzero_columns(A) -> list[tuple[tuple[int, ...], np.ndarray]]:
+    """Each column of a sparse matrix as (row indices, values), entries below 1e-13 dropped."""
+    A = sp.csc_matrix(A, copy=True)
+    A.data[np.abs(A.data) < 1e-13] = 0.0
+    A.eliminate_zeros()
+    A.sort_indices()
+    return [
+        (tuple(A.indices[a:b]), A.data[a:b])
+        for a, b in zip(A.indptr[:-1], A.indptr[1:], strict=True)
+    ]
+
+
+def column_matching(ours, theirs, *, atol: float = 1e-12) -> np.ndarray | None:
+    """A permutation p with ``ours[:, p] == theirs`` to `atol`, or None when there is none."""
+    free: dict[tuple[int, ...], list[int]] = {}
+    ours_columns = _nonzero_columns(ours)
+    for j, (rows, _) in enumerate(ours_columns):
+        free.setdefault(rows, []).append(j)
+    perm = []
+    for rows, values in _nonzero_columns(theirs):
+        candidates = free.get(rows, [])
+        match = next(
+            (
+                k
+                for k, j in enumerate(candidates)
+                if np.allclose(ours_columns[j][1], values, rtol=0, atol=atol)
+            ),
+            None,
+        )
+        if match is None:
+            return None
+        perm.append(candidates.pop(match))
+    return np.array(perm)
+
+
+@pytest.mark.parametrize("data", lmi_data_cases(), ids=["fighter", "random", "no-uncertainty"])
+def test_solver_data_equal_those_cvxpy_passes_for_the_independent_model(data):
+    """Clarabel receives from the bridge the problem CVXPY passes it for the reference model:
+    the same rows and cones, and the same columns up to their order (round-off apart). So any
+    difference in Clarabel's path between the two is round-off, not formulation."""
+    for alpha in [(1.0, 1.0, 1.0, 1.0), (0.3, 2.0, 5.0, 0.7)]:
+        ours = problem_to_clarabel(build_theorem1_problem(data, alpha).problem)
+        problem, _ = ref.level_problem(data, alpha)
+        theirs, _, _ = problem.get_problem_data(cp.CLARABEL)
+        dims = theirs["dims"]
+        cones = [("NonnegativeConeT", dims.nonneg)] if dims.nonneg else []
+        cones += [("SecondOrderConeT", k) for k in dims.soc]
+        cones += [("PSDTriangleConeT", k) for k in dims.psd]
+        assert dims.zero == 0
+        assert [(type(c).__name__, c.dim) for c in ours.cones] == cones
+        np.testing.assert_allclose(ours.b, theirs["b"], rtol=0, atol=1e-12)
+        stacked = [
+            sp.vstack([A, sp.csr_matrix(c)])
+            for A, c in ((ours.A, ours.q), (theirs["A"], theirs["c"]))
+        ]
+        perm = column_matching(*stacked)
+        assert perm is not None
+        assert ours.A.shape == theirs["A"].shape
+        assert sorted(perm) == list(range(ours.n))
 
 
 # -- the functional (15) along simulated trajectories ----------------------------------------
