@@ -20,12 +20,20 @@ from __future__ import annotations
 import argparse
 import statistics
 import time
+from unittest import mock
 
+import clarabel
 import cvxpy as cp
 import numpy as np
+import scipy.sparse as sp
 
 import dobc_control as dc
 from dobc_control.examples import fighter
+from dobc_control.lmi import solve as lmi_solve
+from dobc_control.lmi.certificate import check_certificate
+from dobc_control.lmi.clarabel import problem_to_clarabel, solve_with_clarabel
+from dobc_control.lmi.data import Theorem1Data
+from dobc_control.lmi.theorem1 import build_theorem1_problem
 
 
 def cvxpy_theorem1(plant, exo, alpha=(1, 1, 1, 1), bound=1e4) -> cp.Problem:
@@ -100,15 +108,24 @@ def cvxpy_solve(plant, exo) -> tuple[float, int]:
     return float(problem.value), problem.solver_stats.num_iters
 
 
-def ours_solve(plant, exo) -> tuple[float, int | None]:
-    """The level t of (14) through dobc_design, and the iteration count when it certifies.
+def ours_solve(plant, exo) -> tuple[float, int]:
+    """The level t of (14) through dobc_design, and Clarabel's iteration count.
 
-    ``observer_decay=0`` asks for (14) alone, the one LMI the CVXPY model poses.
+    ``observer_decay=0`` asks for (14) alone, the one LMI the CVXPY model poses. An infeasible
+    (14) raises, so the count is read from the bridge's result as the solve returns it.
     """
-    try:
-        design = dc.dobc_design(plant, exo, observer_decay=0.0)
-    except dc.InfeasibleLMIError as err:
-        return err.t, None
+    iterations: list[int] = []
+
+    def recording(problem, **options):
+        result = solve_with_clarabel(problem, **options)
+        iterations.append(result.iterations)
+        return result
+
+    with mock.patch.object(lmi_solve, "solve_with_clarabel", recording):
+        try:
+            design = dc.dobc_design(plant, exo, observer_decay=0.0)
+        except dc.InfeasibleLMIError as err:
+            return err.t, iterations[-1]
     return design.solver["t"], design.solver["iterations"]
 
 
@@ -165,14 +182,6 @@ def _interleaved(first, second, repeats: int) -> dict[str, object]:
 
 def profile(plant, exo) -> dict[str, float]:
     """One solve of (14) by each route, split into phases (seconds) with the iteration counts."""
-    import clarabel
-    import scipy.sparse as sp
-
-    from dobc_control.lmi.certificate import check_certificate
-    from dobc_control.lmi.clarabel import solve_with_clarabel
-    from dobc_control.lmi.data import Theorem1Data
-    from dobc_control.lmi.theorem1 import build_theorem1_problem
-
     out: dict[str, float] = {}
     start = time.perf_counter()
     data = Theorem1Data.from_models(plant, exo)
@@ -189,21 +198,10 @@ def profile(plant, exo) -> dict[str, float]:
     out["ours numpy check"] = time.perf_counter() - start
 
     start = time.perf_counter()
-    problem = cvxpy_theorem1(plant, exo)
-    cvx, _, _ = problem.get_problem_data("CLARABEL")
+    P, c, A, b, cones = cvxpy_clarabel_data(plant, exo)
     out["cvxpy model+compile"] = time.perf_counter() - start
-    dims = cvx["dims"]
-    cones = [clarabel.ZeroConeT(dims.zero)] if dims.zero else []
-    cones += [clarabel.NonnegativeConeT(dims.nonneg)] if dims.nonneg else []
-    cones += [clarabel.SecondOrderConeT(k) for k in dims.soc]
-    cones += [clarabel.PSDTriangleConeT(k) for k in dims.psd]
-    A = sp.csc_matrix(cvx["A"])
-    settings = clarabel.DefaultSettings()  # CVXPY's: Clarabel's defaults, quiet
-    settings.verbose = False
     start = time.perf_counter()
-    solver = clarabel.DefaultSolver(
-        sp.csc_matrix((A.shape[1],) * 2), cvx["c"], A, cvx["b"], cones, settings
-    )
+    solver = clarabel.DefaultSolver(P, c, A, b, cones, _quiet())
     out["cvxpy setup"] = time.perf_counter() - start
     solution = solver.solve()
     out["cvxpy iterations"] = solution.solve_time  # Clarabel's own clock, as for ours
@@ -212,42 +210,133 @@ def profile(plant, exo) -> dict[str, float]:
     return out
 
 
+def _quiet() -> clarabel.DefaultSettings:
+    """The settings CVXPY passes: Clarabel's defaults, quiet."""
+    settings = clarabel.DefaultSettings()
+    settings.verbose = False
+    return settings
+
+
+def cvxpy_clarabel_data(plant, exo) -> tuple:
+    """``P, c, A, b, cones``: the problem CVXPY hands Clarabel for :func:`cvxpy_theorem1`."""
+    cvx, _, _ = cvxpy_theorem1(plant, exo).get_problem_data("CLARABEL")
+    dims = cvx["dims"]
+    cones = [clarabel.ZeroConeT(dims.zero)] if dims.zero else []
+    cones += [clarabel.NonnegativeConeT(dims.nonneg)] if dims.nonneg else []
+    cones += [clarabel.SecondOrderConeT(k) for k in dims.soc]
+    cones += [clarabel.PSDTriangleConeT(k) for k in dims.psd]
+    A = sp.csc_matrix(cvx["A"])
+    return sp.csc_matrix((A.shape[1],) * 2), cvx["c"], A, cvx["b"], cones
+
+
+def roundoff_spread(plant, exo, orders: int) -> dict[str, object]:
+    """Clarabel's iterations on (14) as the bridge passes it, as CVXPY passes it, and on
+    CVXPY's own problem with its columns in `orders` random orders.
+
+    Reordering the columns poses the identical problem; only the round-off of Clarabel's
+    factorisations changes (its fill-reducing ordering breaks ties by column). The spread of
+    the counts over the orders is what a one-iteration difference between two front ends that
+    pose the same problem can come from.
+    """
+    ours = problem_to_clarabel(
+        build_theorem1_problem(Theorem1Data.from_models(plant, exo), (1, 1, 1, 1)).problem
+    )
+    P, c, A, b, cones = cvxpy_clarabel_data(plant, exo)
+
+    def iterations(P, c, A, b, cones):
+        A = sp.csc_matrix(A)
+        A.sort_indices()
+        return clarabel.DefaultSolver(P, c, A, b, cones, _quiet()).solve().iterations
+
+    reordered = []
+    for seed in range(orders):
+        order = np.random.default_rng(seed).permutation(A.shape[1])
+        reordered.append(iterations(P, c[order], A[:, order], b, cones))
+    return {
+        "bridge": iterations(ours.P, ours.q, ours.A, ours.b, ours.cones),
+        "cvxpy": iterations(P, c, A, b, cones),
+        "cvxpy reordered": reordered,
+    }
+
+
+def _cases(sizes: list[int], seeds: int) -> list[tuple[str, object, object]]:
+    cases = [("fighter (n=3)", fighter.plant(), fighter.exosystem())]
+    for n in sizes:
+        for seed in range(n, n + seeds):
+            tag = f"n={n}" + (f" s{seed}" if seeds > 1 else "")
+            cases.append((f"{tag} feasible", *random_case(n, seed=seed)))
+            cases.append((f"{tag} infeasible", *random_case(n, seed=seed, uncertainty=1.0)))
+    return cases
+
+
+def _summary(rows: list[tuple[str, float, int, int]]) -> None:
+    """Per kind of random case: the median over instances of the per-instance wall ratios and
+    the total iterations, so that one instance's extra iteration does not stand for the size."""
+    for kind in ("feasible", "infeasible"):
+        chosen = [row for row in rows if row[0].endswith(" " + kind)]
+        if len(chosen) > 1:
+            ratio = statistics.median(row[1] for row in chosen)
+            ours, cvx = sum(row[2] for row in chosen), sum(row[3] for row in chosen)
+            print(
+                f"{kind}: median wall ratio {ratio:.2f} over {len(chosen)} instances; "
+                f"iterations {ours} (ours) against {cvx} (CVXPY)"
+            )
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeats", type=int, default=5)
     parser.add_argument("--sizes", type=int, nargs="*", default=[10, 14, 20])
+    parser.add_argument(
+        "--seeds", type=int, default=1, help="random instances of each kind per size"
+    )
     parser.add_argument("--profile", action="store_true", help="split one solve into phases")
+    parser.add_argument(
+        "--roundoff",
+        type=int,
+        metavar="K",
+        default=0,
+        help="iterations on CVXPY's problem in K random column orders (no timing)",
+    )
     args = parser.parse_args()
-    cases = [("fighter (n=3)", fighter.plant(), fighter.exosystem())]
-    for n in args.sizes:
-        cases.append((f"n={n} feasible", *random_case(n, seed=n)))
-        cases.append((f"n={n} infeasible", *random_case(n, seed=n, uncertainty=1.0)))
+    cases = _cases(args.sizes, args.seeds)
     if args.profile:
         for label, plant, exo in cases:
             phases = profile(plant, exo)
             print(label, "  ".join(f"{k} {v:.3g}" for k, v in phases.items()), flush=True)
         return
+    if args.roundoff:
+        for label, plant, exo in cases:
+            spread = roundoff_spread(plant, exo, args.roundoff)
+            print(
+                f"{label:<22} iterations: bridge {spread['bridge']}, CVXPY {spread['cvxpy']}, "
+                f"CVXPY reordered {spread['cvxpy reordered']}",
+                flush=True,
+            )
+        return
     print(
-        f"{'case':<18} {'dobc_design':>20} {'CVXPY+Clarabel':>20} {'ours/CVXPY':>14} "
+        f"{'case':<22} {'dobc_design':>20} {'CVXPY+Clarabel':>20} {'ours/CVXPY':>14} "
         f"{'t (ours)':>10} {'t (CVXPY)':>10} {'iterations':>11}"
     )
-    print(f"{'':<18} {'wall / CPU s':>20} {'wall / CPU s':>20} {'wall / CPU':>14}")
+    print(f"{'':<22} {'wall / CPU s':>20} {'wall / CPU s':>20} {'wall / CPU':>14}")
+    rows = []
     for label, plant, exo in cases:
-        repeats = args.repeats if plant.nstates <= 10 else max(1, args.repeats // 2)
         run = _interleaved(
             lambda plant=plant, exo=exo: ours_solve(plant, exo),
             lambda plant=plant, exo=exo: cvxpy_solve(plant, exo),
-            repeats,
+            args.repeats,
         )
         (level_ours, it_ours), (level_cvx, it_cvx) = run["values"]
         (wall_ours, wall_cvx), (cpu_ours, cpu_cvx) = run["wall"], run["cpu"]
+        rows.append((label, run["wall ratio"], it_ours, it_cvx))
         print(
-            f"{label:<18} {wall_ours:>10.2f} / {cpu_ours:>7.2f} "
+            f"{label:<22} {wall_ours:>10.2f} / {cpu_ours:>7.2f} "
             f"{wall_cvx:>10.2f} / {cpu_cvx:>7.2f} "
             f"{run['wall ratio']:>6.2f} / {run['cpu ratio']:>5.2f} "
-            f"{level_ours:>10.5f} {level_cvx:>10.5f} {it_ours or '-':>5}/{it_cvx}",
+            f"{level_ours:>10.5f} {level_cvx:>10.5f} {it_ours:>5}/{it_cvx}",
             flush=True,
         )
+    _summary(rows)
 
 
 if __name__ == "__main__":
