@@ -230,33 +230,33 @@ def cvxpy_clarabel_data(plant, exo) -> tuple:
 
 
 def roundoff_spread(plant, exo, orders: int) -> dict[str, object]:
-    """Clarabel's iterations on (14) as the bridge passes it, as CVXPY passes it, and on
-    CVXPY's own problem with its columns in `orders` random orders.
+    """Clarabel's iterations on (14) as the bridge passes it and as CVXPY passes it, each also
+    with its columns in `orders` random orders.
 
     Reordering the columns poses the identical problem; only the round-off of Clarabel's
     factorisations changes (its fill-reducing ordering breaks ties by column). The spread of
     the counts over the orders is what a one-iteration difference between two front ends that
     pose the same problem can come from.
     """
-    ours = problem_to_clarabel(
+    bridge = problem_to_clarabel(
         build_theorem1_problem(Theorem1Data.from_models(plant, exo), (1, 1, 1, 1)).problem
     )
-    P, c, A, b, cones = cvxpy_clarabel_data(plant, exo)
-
-    def iterations(P, c, A, b, cones):
-        A = sp.csc_matrix(A)
-        A.sort_indices()
-        return clarabel.DefaultSolver(P, c, A, b, cones, _quiet()).solve().iterations
-
-    reordered = []
-    for seed in range(orders):
-        order = np.random.default_rng(seed).permutation(A.shape[1])
-        reordered.append(iterations(P, c[order], A[:, order], b, cones))
-    return {
-        "bridge": iterations(ours.P, ours.q, ours.A, ours.b, ours.cones),
-        "cvxpy": iterations(P, c, A, b, cones),
-        "cvxpy reordered": reordered,
-    }
+    out: dict[str, object] = {}
+    for name, (P, c, A, b, cones) in (
+        ("bridge", (bridge.P, bridge.q, bridge.A, bridge.b, bridge.cones)),
+        ("CVXPY", cvxpy_clarabel_data(plant, exo)),
+    ):
+        counts = []
+        for seed in range(-1, orders):
+            order = np.arange(A.shape[1])
+            if seed >= 0:
+                order = np.random.default_rng(seed).permutation(A.shape[1])
+            reordered = sp.csc_matrix(A[:, order])
+            reordered.sort_indices()
+            solver = clarabel.DefaultSolver(P, c[order], reordered, b, cones, _quiet())
+            counts.append(solver.solve().iterations)
+        out[name], out[f"{name} reordered"] = counts[0], counts[1:]
+    return out
 
 
 def _cases(sizes: list[int], seeds: int) -> list[tuple[str, object, object]]:
@@ -296,7 +296,7 @@ def main() -> None:
         type=int,
         metavar="K",
         default=0,
-        help="iterations on CVXPY's problem in K random column orders (no timing)",
+        help="iterations on both problems, also in K random column orders (no timing)",
     )
     args = parser.parse_args()
     cases = _cases(args.sizes, args.seeds)
@@ -309,8 +309,9 @@ def main() -> None:
         for label, plant, exo in cases:
             spread = roundoff_spread(plant, exo, args.roundoff)
             print(
-                f"{label:<22} iterations: bridge {spread['bridge']}, CVXPY {spread['cvxpy']}, "
-                f"CVXPY reordered {spread['cvxpy reordered']}",
+                f"{label:<22} iterations: bridge {spread['bridge']} (reordered "
+                f"{spread['bridge reordered']}), CVXPY {spread['CVXPY']} (reordered "
+                f"{spread['CVXPY reordered']})",
                 flush=True,
             )
         return
