@@ -678,9 +678,10 @@ def _column_scale(var_offsets: Mapping[Any, int], n: int) -> np.ndarray:
 
     Passing a symmetric variable's entries rather than its ``svec`` is how CVXPY poses such
     problems, and Clarabel's path depends on it: on the package's largest LMI, with norm bounds
-    posed as CVXPY poses them too, Clarabel then takes CVXPY's iterations or one more (24
-    instead of 27 at 14 states, where either change alone gave 27 or 28; 19 instead of 20 at 20
-    states, CVXPY 18).
+    posed as CVXPY poses them too, Clarabel then receives CVXPY's problem up to the order of the
+    columns and round-off (the tests compare the two on (14)), and takes CVXPY's iterations
+    give or take one either way, as CVXPY's own problem does when only its columns are
+    reordered (24 instead of 27 at 14 states, where either change alone gave 27 or 28).
     """
     scale = np.ones(n)
     for var, offset in var_offsets.items():

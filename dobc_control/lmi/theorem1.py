@@ -179,8 +179,9 @@ def build_theorem1_problem(
     }
     for key, var in unknowns.items():
         # ||Z||_F <= r_Z <= bound rather than ||Z||_F <= bound: the same set, posed as CVXPY
-        # poses it; with the bridge's columns for symmetric unknowns Clarabel then takes
-        # about CVXPY's iterations (24 instead of 27 on a feasible 14-state plant, CVXPY 24).
+        # poses it; with the bridge's columns for symmetric unknowns Clarabel then receives
+        # CVXPY's problem up to column order and round-off (24 iterations instead of 27 on a
+        # feasible 14-state plant, CVXPY 24).
         norm = picos.RealVariable(f"norm_{key}")
         problem.add_constraint(abs(var) <= norm)
         problem.add_constraint(norm <= bound)
