@@ -180,7 +180,12 @@ def main() -> None:
         f"at rtol 1e-12 by {floor:.2e}"
     )
 
-    runs: dict[str, Callable[[], np.ndarray]] = {"simulate": ours}
+    # simulate also at a looser tolerance whose error is still below jitcdde's at 1e-6: the
+    # comparison at equal accuracy rather than equal tolerance
+    runs: dict[str, Callable[[], np.ndarray]] = {
+        "simulate": ours,
+        "simulate-loose": lambda: ours(3e-5, 3e-8),
+    }
     setup: dict[str, float] = {}
     notes: dict[str, str] = {}  # failures and skips, by method
     extra: list[str] = []
@@ -262,10 +267,11 @@ def main() -> None:
     print(f"  {'method':<34} {'setup':>9} {'run':>11} {'ratio':>8} {'max |z - z_ref|':>16}")
     labels = {
         "simulate": "simulate, rtol 1e-6 / atol 1e-9",
+        "simulate-loose": "simulate, rtol 3e-5 / atol 3e-8",
         "ddeint": f"ddeint {_version('ddeint')}, VODE default tol.",
         "jitcdde": f"jitcdde {_version('jitcdde')}, rtol 1e-6 / atol 1e-9",
     }
-    for key in ("simulate", "ddeint", "jitcdde"):
+    for key in ("simulate", "simulate-loose", "ddeint", "jitcdde"):
         if key in runs:
             s = f"{setup[key]:7.2f} s" if key in setup else f"{'-':>9}"
             print(
