@@ -81,6 +81,18 @@ def _rms_norm(n: int, batch: int | None) -> Callable[[np.ndarray], float]:
     return rms
 
 
+def _overlap(t: float, t_delayed: np.ndarray, times: np.ndarray) -> tuple[np.ndarray, bool]:
+    """Whether a step from `t` overlaps its delay (a delayed time inside it), with the delayed
+    times clamped to at most their stage times when it does (non-finite ones refused)."""
+    latest = t_delayed.max()
+    if latest != latest:
+        clamp_delayed_times(t_delayed, times)
+    overlap = bool(latest > t)
+    if overlap:
+        t_delayed = clamp_delayed_times(t_delayed, times)
+    return t_delayed, overlap
+
+
 class RungeKuttaDDE:
     """Explicit Runge-Kutta stepping of ``y' = f(t, y(t), y(t - tau(t)))``.
 
@@ -390,21 +402,22 @@ class RungeKuttaDDE:
                 # h > tau alone can be round-off on a step that lands on t + tau
                 overlap = self._const_min < h and bool(t_delayed.max() > t)
             else:
-                latest = t_delayed.max()
-                if latest != latest:
-                    clamp_delayed_times(t_delayed, times)
-                overlap = latest > t
-                if overlap:
-                    t_delayed = clamp_delayed_times(t_delayed, times)
-        if overlap:
-            y_new, converged = self._iterate(t, h, t_new, t_delayed)
-        else:
-            y_new = self._stages(t, h, t_new, t_delayed, False, 1, True)
-            self.nfev += self._s
-            self._slot_filled = False
-            converged = True
+                t_delayed, overlap = _overlap(t, t_delayed, times)
+        y_new, converged = self._pass(t, h, t_new, t_delayed, overlap)
         sc_new, err = self._error(y_new)
         return y_new, sc_new, err, converged
+
+    def _pass(
+        self, t: float, h: float, t_new: float, t_delayed: np.ndarray | None, overlap: bool
+    ) -> tuple[np.ndarray, bool]:
+        """The stages of one try: iterated when the step overlaps its delay; new state and
+        whether it converged.  ``t_delayed`` None: the delayed values are in place."""
+        if overlap:
+            return self._iterate(t, h, t_new, t_delayed)
+        y_new = self._stages(t, h, t_new, t_delayed, False, 1, True)
+        self.nfev += self._s
+        self._slot_filled = False
+        return y_new, True
 
     def _attempt_joint(
         self, t: float, h: float, t_new: float
@@ -446,19 +459,8 @@ class RungeKuttaDDE:
             if hit:
                 self._X_delayed[...] = self._yd_next
         else:
-            latest = t_delayed.max()
-            if latest != latest:
-                clamp_delayed_times(t_delayed, times)
-            overlap = latest > t
-            if overlap:
-                t_delayed = clamp_delayed_times(t_delayed, times)
-        if overlap:
-            y_new, converged = self._iterate(t, h, t_new, t_delayed)
-        else:
-            y_new = self._stages(t, h, t_new, None if ready else t_delayed, False, 1, True)
-            self.nfev += self._s
-            self._slot_filled = False
-            converged = True
+            t_delayed, overlap = _overlap(t, t_delayed, times)
+        y_new, converged = self._pass(t, h, t_new, None if ready else t_delayed, overlap)
         sc_new, err = self._error(y_new)
         return y_new, sc_new, err, converged
 
