@@ -318,7 +318,8 @@ class RungeKuttaDDE:
             # m.. hold the next step's, prefetched (see _attempt_joint)
             self._stage_joint = setup.fun.stage_joint
             self._J2 = np.zeros((2 * m, n, 2 * n + 1))
-            self._J, self._J_next = J, _ = self._J2[:m], self._J2[m:]
+            J = self._J = self._J2[:m]
+            self._J_next = self._J2[m:]
             self._times2 = np.empty(2 * m)
             self._yd_next = np.empty((m, n))
             self._next: tuple[float, float, np.ndarray, bool] | None = None
@@ -427,7 +428,8 @@ class RungeKuttaDDE:
         The coefficients and delayed times are evaluated for this step and, in the same calls,
         for the next one if it is as long (which :meth:`_next_step_size` makes every other
         step); so are the delayed values when the next step's all lie in the stored solution.
-        The next step then only copies them.  The numbers are those of the plain evaluation.
+        The next step then only copies them: the same numbers as evaluating them at its own
+        start, to round-off.
         """
         np.multiply(self._base1, h, out=self._W1)
         times, m = self._times, self._m_nodes
