@@ -35,7 +35,7 @@ import cvxpy as cp
 import numpy as np
 import picos
 
-from dobc_control.lmi.clarabel import solve_with_clarabel
+from dobc_control.lmi.core.clarabel import solve_with_clarabel
 
 BOUND = 10.0
 
@@ -174,7 +174,7 @@ def time_cvxpy(make: Callable[[], cp.Problem]) -> dict[str, float]:
 
 def time_build_only(m: int, repeats: int) -> None:
     """Data build only, for sizes whose Clarabel solve takes minutes."""
-    from dobc_control.lmi.clarabel import problem_to_clarabel
+    from dobc_control.lmi.core.clarabel import problem_to_clarabel
 
     Ms = _block_data(m)
     ours, theirs = [], []

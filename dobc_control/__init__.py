@@ -37,8 +37,8 @@ from .analysis import (
 from .dde import DDEResult, LinearRHS, solve_dde
 from .design import ControllerObserver, dobc_design, verify_certificate
 from .exceptions import DesignError, InfeasibleLMIError, SlowObserverWarning
-from .lmi.certificate import CertificateReport
-from .lmi.delay_dependent_dobc_check import DelayDependentReport
+from .lmi.delay_dependent.check import DelayDependentReport
+from .lmi.theorem1.check import CertificateReport
 from .performance import HinfPerformance
 from .plotting import plot_response
 from .realisation import RealisationChecker, RealisationError, RealisationWarning

@@ -154,7 +154,7 @@ def run_case(
     design = dobc_design(plant, exo, **design_kwargs)
     design_time = time.perf_counter() - start
     # (14) is checked again from the certificate alone; (S11)'s check is the design's own
-    # numpy report (dobc_control.lmi.delay_dependent_dobc_check)
+    # numpy report (dobc_control.lmi.delay_dependent.check)
     check = (
         verify_certificate(plant, exo, design.certificate, design.alpha)
         if theorem1

@@ -376,7 +376,7 @@ def test_other_picos_solver_certifies_too(plant):
 
 @pytest.mark.parametrize("rho", [0.0, 0.5])
 def test_brl_size_counts_the_model_picos_builds(plant, rho):
-    from dobc_control.lmi.brl import brl_size, build_brl_problem
+    from dobc_control.lmi.brl.model import brl_size, build_brl_problem
 
     size = brl_size(plant, control_weight=rho)
     model = build_brl_problem(plant, control_weight=rho, gamma=1.0)

@@ -15,7 +15,7 @@ import pytest
 import scipy.linalg as sla
 from picos import constraints as pcons
 
-from dobc_control.lmi.clarabel import (
+from dobc_control.lmi.core.clarabel import (
     ClarabelData,
     problem_to_clarabel,
     solve_with_clarabel,

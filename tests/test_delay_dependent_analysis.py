@@ -26,8 +26,8 @@ from hypothesis import strategies as st
 from numpy.polynomial import legendre
 
 import dobc_control as dc
-from dobc_control.lmi.delay_dependent import build_delay_problem
-from dobc_control.lmi.delay_dependent_check import (
+from dobc_control.lmi.stability.model import build_delay_problem
+from dobc_control.lmi.stability.check import (
     _legendre_rows,
     _selectors,
     check_delay_certificate,
@@ -35,7 +35,7 @@ from dobc_control.lmi.delay_dependent_check import (
     functional_value,
     inequality_matrix,
 )
-from dobc_control.lmi.solve import solve_problem
+from dobc_control.lmi.core.solve import solve_problem
 
 A_BENCH = np.array([[-2.0, 0.0], [0.0, -0.9]])
 AD_BENCH = np.array([[-1.0, 0.0], [-1.0, -1.0]])

@@ -17,8 +17,8 @@ from hypothesis import strategies as st
 
 import dobc_control as dc
 from dobc_control.examples import bounded_delay, fighter
-from dobc_control.lmi.data import Theorem1Data
-from dobc_control.lmi.delay_dependent_dobc_check import check_delay_dependent_certificate
+from dobc_control.lmi.core.data import Theorem1Data
+from dobc_control.lmi.delay_dependent.check import check_delay_dependent_certificate
 
 HARMONIC = bounded_delay.exosystem()
 

@@ -14,13 +14,13 @@ import pytest
 
 import dobc_control as dc
 from dobc_control.examples import bounded_delay, fighter
-from dobc_control.lmi.data import Theorem1Data
-from dobc_control.lmi.delay_dependent_dobc import DD_UNKNOWNS, build_delay_dependent_problem
-from dobc_control.lmi.delay_dependent_dobc_check import (
+from dobc_control.lmi.core.data import Theorem1Data
+from dobc_control.lmi.delay_dependent.model import DD_UNKNOWNS, build_delay_dependent_problem
+from dobc_control.lmi.delay_dependent.check import (
     check_delay_dependent_certificate,
     delay_dependent_matrix,
 )
-from dobc_control.lmi.solve import solve_problem
+from dobc_control.lmi.core.solve import solve_problem
 
 
 def classic_models(tau_max=1.0, tau_rate=0.2, tau=None):
@@ -245,7 +245,7 @@ def test_size_estimate_counts_the_model_picos_builds(
     uncertain, known_rate, gain_bound, observer_decay
 ):
     """delay_dependent_size, from block sizes alone, against the PICOS model's own counts."""
-    from dobc_control.lmi.delay_dependent_dobc import delay_dependent_size
+    from dobc_control.lmi.delay_dependent.model import delay_dependent_size
 
     plant, exo = classic_models()
     if uncertain:

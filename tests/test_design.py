@@ -9,9 +9,9 @@ import pytest
 
 import dobc_control as dc
 from dobc_control.examples import fighter
-from dobc_control.lmi.certificate import lmi14_matrix
-from dobc_control.lmi.data import Theorem1Data
-from dobc_control.lmi.theorem1 import build_theorem1_problem
+from dobc_control.lmi.theorem1.check import lmi14_matrix
+from dobc_control.lmi.core.data import Theorem1Data
+from dobc_control.lmi.theorem1.model import build_theorem1_problem
 
 
 @pytest.fixture(scope="module")
@@ -359,7 +359,7 @@ def test_normalised_form_has_the_same_feasible_set(models):
     """The congruence that scales blocks 5-7 keeps (14)'s verdict: its certificate passes (14)."""
     data = Theorem1Data.from_models(*models)
     model = build_theorem1_problem(data, (0.5, 2.0, 1.0, 3.0), normalised=True)
-    from dobc_control.lmi.clarabel import solve_with_clarabel
+    from dobc_control.lmi.core.clarabel import solve_with_clarabel
 
     assert solve_with_clarabel(model.problem).status == "Solved"
     assert model.level.value < 0
@@ -405,7 +405,7 @@ def test_alpha_search_improves_the_normalised_level(models):
     """
     data = Theorem1Data.from_models(*models)
     start = build_theorem1_problem(data, (1.0, 1.0, 1.0, 1.0), normalised=True)
-    from dobc_control.lmi.clarabel import solve_with_clarabel
+    from dobc_control.lmi.core.clarabel import solve_with_clarabel
 
     assert solve_with_clarabel(start.problem).status == "Solved"
     at_one = dc.verify_certificate(*models, start.certificate()).normalised_max_eig

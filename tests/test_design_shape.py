@@ -7,10 +7,11 @@ import numpy as np
 import pytest
 
 import dobc_control as dc
+from dobc_control.design import SolverOptions
 from dobc_control.examples import fighter
-from dobc_control.lmi.data import Theorem1Data
-from dobc_control.lmi.size import SDPSize
-from dobc_control.lmi.theorem1 import build_theorem1_problem, theorem1_size
+from dobc_control.lmi.core.data import Theorem1Data
+from dobc_control.lmi.core.size import SDPSize
+from dobc_control.lmi.theorem1.model import build_theorem1_problem, theorem1_size
 
 
 @pytest.fixture(scope="module")
@@ -312,11 +313,18 @@ def test_from_gains_margin_keyword_is_deprecated(models):
 
 def test_the_decay_check_recomputes_the_observer_from_the_certificate(models, design):
     """A certificate whose L = P2^-1 H is slower than the decay asked for is refused."""
-    from dobc_control.design import _check_with_decay
+    from dobc_control.design import solve_family
 
     data = Theorem1Data.from_models(*models)
     slowest = np.max(np.linalg.eigvals(design.observer.A).real)
-    ok = _check_with_decay(data, design.alpha, -0.5 * slowest, design.certificate)
+    assert design.family.data == data
+
+    def _check_with_decay(decay):
+        # the check of a solve record at this decay, applied to the design's certificate
+        solved = solve_family(design.family, SolverOptions(), design.alpha, observer_decay=decay)
+        return solved.check(design.certificate)
+
+    ok = _check_with_decay(-0.5 * slowest)
     assert ok.feasible
-    refused = _check_with_decay(data, design.alpha, -2.0 * slowest, design.certificate)
+    refused = _check_with_decay(-2.0 * slowest)
     assert not refused.feasible and "observer decay" in refused.violated_blocks[-1]

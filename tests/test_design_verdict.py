@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 import dobc_control as dc
-from dobc_control.lmi.data import Theorem1Data
+from dobc_control.lmi.core.data import Theorem1Data
 
 
 @pytest.fixture(scope="module")

@@ -8,6 +8,8 @@ the package's closed-loop code, and integrate it with the true tau(t) and F(t).
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 from scipy.integrate import simpson
@@ -15,17 +17,17 @@ from scipy.integrate import simpson
 import dobc_control as dc
 from dobc_control.examples import fighter
 from dobc_control.exceptions import InfeasibleLMIError
-from dobc_control.lmi.certificate import check_certificate
-from dobc_control.lmi.data import Theorem1Data
-from dobc_control.lmi.delay_dependent_dobc import build_delay_dependent_problem
-from dobc_control.lmi.hinf import build_hinf_problem, solve_hinf
-from dobc_control.lmi.hinf_check import (
+from dobc_control.lmi.core.data import Theorem1Data
+from dobc_control.lmi.core.solve import solve_problem
+from dobc_control.lmi.delay_dependent.model import build_delay_dependent_problem
+from dobc_control.lmi.hinf.check import (
     certified_gamma,
     check_hinf_certificate,
     check_hinf_dd_certificate,
     hinf_matrix,
 )
-from dobc_control.lmi.solve import solve_problem
+from dobc_control.lmi.hinf.model import build_hinf_problem, solve_hinf
+from dobc_control.lmi.theorem1.check import check_certificate
 from dobc_control.performance import HinfPerformance
 
 ALPHA = (1.0, 1.0, 1.0, 1.0)
@@ -384,23 +386,26 @@ def test_size_guard_counts_the_bordered_lmi(method):
     """The memory guard's estimate of a composite design, from block sizes alone, against the
     PSD constraints and unknowns of the PICOS model (H7)/(H9) builds; and a limit between the
     plain and the composite estimates refuses only the composite design."""
-    from dobc_control.design import _Synthesis
+    from dobc_control.design import design_options
 
     plant, exo = small_plant(), dc.ExosystemDisturbance.harmonic(1.0)
     data = Theorem1Data.from_models(plant, exo)
     perf = PERFORMANCE.for_models(plant, exo)
-    synthesis = _Synthesis.from_arguments(
-        method, plant, decay_rate=0.0, gain_bound=None, unknown_rate=False
-    )
+    synthesis, _ = design_options(method=method)
+    family = synthesis.family(data, synthesis.family_options(plant))
     point = ALPHA if method == "theorem1" else (1.0, 1.0)
     extra = {} if method == "theorem1" else {"tau_max": plant.tau_max, "tau_rate": plant.tau_rate}
     built = build_hinf_problem(data, point, perf, method=method, **extra)
     lmis = [c for c in built.problem.constraints.values() if "LMI" in type(c).__name__]
-    size = synthesis.size(data, observer_decay=False, border=perf.nw + perf.nz)
+    plain = family.size(observer_decay=False)
+    size = dataclasses.replace(
+        plain,
+        psd_orders=(*plain.psd_orders, plain.psd_orders[0] + perf.nw + perf.nz),
+        unknowns=plain.unknowns + 1,
+    )
     assert sorted(size.psd_orders) == sorted(c.size[0] for c in lmis)
     # the inner LMI's unknowns (as theorem1_size counts them), and gamma
     assert size.unknowns == sum(v.dim for v in built.inner.unknowns.values()) + 1
-    plain = synthesis.size(data, observer_decay=False)
     limit = (plain.memory + size.memory) / 2
     kw = {"observer_decay": 0.0, "memory_limit": limit, "method": method}
     with pytest.raises(dc.DesignError, match="too large to solve here"):

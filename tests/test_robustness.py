@@ -15,7 +15,7 @@ from dobc_control.analysis.robustness import (
     with_delay_rate,
 )
 from dobc_control.examples import fighter
-from dobc_control.lmi.data import Theorem1Data
+from dobc_control.lmi.core.data import Theorem1Data
 
 
 @pytest.fixture(scope="module")

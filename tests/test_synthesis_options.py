@@ -13,10 +13,10 @@ import pytest
 
 import dobc_control as dc
 from dobc_control.examples import fighter
-from dobc_control.lmi.certificate import check_certificate, lmi14_matrix
-from dobc_control.lmi.data import Theorem1Data
-from dobc_control.lmi.solve import solve_problem
-from dobc_control.lmi.theorem1 import build_theorem1_problem
+from dobc_control.lmi.theorem1.check import check_certificate, lmi14_matrix
+from dobc_control.lmi.core.data import Theorem1Data
+from dobc_control.lmi.core.solve import solve_problem
+from dobc_control.lmi.theorem1.model import build_theorem1_problem
 
 ALPHA = (1.0, 1.0, 1.0, 1.0)
 

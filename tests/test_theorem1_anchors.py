@@ -21,10 +21,10 @@ from scipy.optimize import brentq
 
 import dobc_control as dc
 from dobc_control.examples import fighter
-from dobc_control.lmi.certificate import lmi14_matrix
-from dobc_control.lmi.clarabel import problem_to_clarabel
-from dobc_control.lmi.data import Theorem1Data
-from dobc_control.lmi.theorem1 import build_theorem1_problem
+from dobc_control.lmi.theorem1.check import lmi14_matrix
+from dobc_control.lmi.core.clarabel import problem_to_clarabel
+from dobc_control.lmi.core.data import Theorem1Data
+from dobc_control.lmi.theorem1.model import build_theorem1_problem
 from dobc_control.profiles import (
     PiecewiseConstantUncertainty,
     SmoothRandomDelay,

@@ -26,8 +26,8 @@ import numpy as np
 import pytest
 
 import dobc_control as dc
-from dobc_control.lmi.certificate import lmi14_matrix
-from dobc_control.lmi.data import Theorem1Data
+from dobc_control.lmi.theorem1.check import lmi14_matrix
+from dobc_control.lmi.core.data import Theorem1Data
 
 STABLE_EXO = dc.ExosystemDisturbance([[-1.0]], [[1.0]])
 CONSTANT_EXO = dc.ExosystemDisturbance.constant()

@@ -1,8 +1,8 @@
 r"""The baseline without disturbance observer: a robust H-infinity state feedback u = K x.
 
 :func:`robust_state_feedback` treats d as an unknown L2 signal (no disturbance model) and solves
-the delay-independent bounded-real LMI of :mod:`dobc_control.lmi.brl` (the counterpart of (14)
-without the observer), its answer checked with numpy (:mod:`dobc_control.lmi.brl_check`) before
+the delay-independent bounded-real LMI of :mod:`dobc_control.lmi.brl.model` (the counterpart of (14)
+without the observer), its answer checked with numpy (:mod:`dobc_control.lmi.brl.check`) before
 it is believed, as the design of Theorem 1 is. The harmonic steady state that compares it with
 the DOBC is in :mod:`dobc_control.analysis.harmonic`.
 """
@@ -22,15 +22,15 @@ from numpy.typing import NDArray
 from .._validation import positive_number, require_model
 from ..design import ControllerObserver
 from ..exceptions import InfeasibleLMIError
-from ..lmi.brl import brl_size, build_brl_problem, certificate_at
-from ..lmi.brl_check import (
+from ..lmi.brl.check import (
     RobustFeedbackReport,
     check_weight,
     robust_feedback_lmi_matrix,
     verify_robust_feedback,
 )
-from ..lmi.size import DEFAULT_MEMORY_LIMIT
-from ..lmi.solve import read_values, solve_lmi, solve_problem
+from ..lmi.brl.model import brl_size, build_brl_problem, certificate_at
+from ..lmi.core.size import DEFAULT_MEMORY_LIMIT
+from ..lmi.core.solve import read_values, solve_lmi, solve_problem
 from ..systems import ExosystemDisturbance, PicklableStateSpace, UncertainDelaySystem
 
 __all__ = [
@@ -134,7 +134,7 @@ def robust_state_feedback(
 ) -> RobustFeedback:
     r"""Robust H-infinity state feedback u = K x without observer (the baseline of Theorem 1).
 
-    Solves the delay-independent bounded-real LMI of :mod:`dobc_control.lmi.brl`: for every
+    Solves the delay-independent bounded-real LMI of :mod:`dobc_control.lmi.brl.model`: for every
     delay with (2) and every admissible F(t) of (3)-(4), the loop is asymptotically stable and
     :math:`\|z\|_{L_2} < \gamma \|d\|_{L_2}`, z = x (or (x, rho u)).
 
@@ -149,7 +149,7 @@ def robust_state_feedback(
         The plant (1)-(4); d enters as B (u + d).
     gamma : float, optional
         A target bound instead of the minimum; well posed with moderate gains where the minimum
-        is not (see the caveat in :mod:`dobc_control.lmi.brl`).
+        is not (see the caveat in :mod:`dobc_control.lmi.brl.model`).
     control_weight : float
         rho >= 0: the performance output is z = (x, rho u). Default 0, z = x, the state alone.
     solver : str
@@ -163,7 +163,7 @@ def robust_state_feedback(
         Passed to the solver.
     memory_limit : float
         Refuse, before building it, an LMI whose estimated solver memory exceeds this many
-        bytes (:mod:`dobc_control.lmi.size`). Default 4 GiB.
+        bytes (:mod:`dobc_control.lmi.core.size`). Default 4 GiB.
 
     Returns
     -------

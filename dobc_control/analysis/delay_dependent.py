@@ -3,8 +3,8 @@
 :func:`delay_dependent_stability` poses one of the conditions of the theory page's section
 "Delay-dependent stability analysis" ((A1)-(A13): Jensen with the reciprocally convex
 combination, Wirtinger, the Bessel-Legendre hierarchy), solves it through
-:func:`~dobc_control.lmi.solve.solve_problem` and believes a solution only when the numpy check
-of :mod:`dobc_control.lmi.delay_dependent_check` certifies it. Without a bound it bisects for
+:func:`~dobc_control.lmi.core.solve.solve_problem` and believes a solution only when the numpy check
+of :mod:`dobc_control.lmi.stability.check` certifies it. Without a bound it bisects for
 the largest certified one.
 """
 
@@ -19,14 +19,14 @@ import picos
 from numpy.typing import ArrayLike, NDArray
 
 from .._validation import as_matrix, nonnegative_number, positive_number
-from ..lmi.delay_dependent import build_delay_problem
-from ..lmi.delay_dependent_check import (
+from ..lmi.core.solve import solve_problem
+from ..lmi.stability.check import (
     METHODS,
     DelayCertificateReport,
     check_delay_certificate,
     delay_condition,
 )
-from ..lmi.solve import solve_problem
+from ..lmi.stability.model import build_delay_problem
 
 __all__ = ["DelayStabilityResult", "delay_dependent_stability"]
 

@@ -23,18 +23,12 @@ from typing import Any
 import numpy as np
 import picos
 
-from ..exceptions import InfeasibleLMIError
-from ..performance import HinfPerformance
-from .data import Theorem1Data
-from .delay_dependent_dobc import build_delay_dependent_problem
-from .hinf_check import HinfReport, check_hinf_certificate, check_hinf_dd_certificate
-from .solve import solve_problem
-from .theorem1 import build_theorem1_problem
+from ...exceptions import InfeasibleLMIError
+from ...performance import HinfPerformance
+from ..core.solve import read_values, solve_problem
+from .check import HinfReport, as_family, border_columns, check_bordered
 
-__all__ = ["METHODS", "HinfProblem", "HinfSolution", "build_hinf_problem", "solve_hinf"]
-
-#: The inner LMI: (14) of Theorem 1, or the delay-dependent (S11).
-METHODS = ("theorem1", "delay-dependent")
+__all__ = ["HinfProblem", "HinfSolution", "as_family", "build_hinf_problem", "solve_hinf"]
 
 #: Phase 1 asks (H7) <= -margin I: strictly feasible, so its own solution is a certificate.
 #: The second margin is tried when no scale is feasible at the first (a fast observer decay,
@@ -59,7 +53,7 @@ class HinfProblem:
 
     def certificate(self) -> dict[str, np.ndarray]:
         """The inner LMI's unknowns after a solve, keyed as its certificate."""
-        return self.inner.certificate()
+        return self.inner.complete(read_values(self.inner.unknowns))
 
 
 @dataclass
@@ -72,8 +66,8 @@ class HinfSolution:
 
 
 def build_hinf_problem(
-    data: Theorem1Data,
-    alpha: tuple[float, float, float, float],
+    family: Any,
+    alpha: tuple[float, ...],
     performance: HinfPerformance,
     *,
     gamma: float | None = None,
@@ -83,12 +77,16 @@ def build_hinf_problem(
     method: str = "theorem1",
     **inner_options: Any,
 ) -> HinfProblem:
-    """Build LMI (H7) for fixed alpha_1..alpha_4, or (H9) for fixed (epsilon, rho).
+    """Build the LMI of a family bordered by a performance channel: (H7) for Theorem 1's (14),
+    (H9) for (S11), at a fixed point (alpha_1..alpha_4, or (epsilon, rho)).
 
     Parameters
     ----------
-    data : Theorem1Data
-    alpha : tuple of 4 floats, or (epsilon, rho) for ``method="delay-dependent"``
+    family : LMI family instance, or Theorem1Data
+        The inner LMI (:class:`~dobc_control.lmi.LMIFamily`); with the data instead, the
+        registered family `method` built with `inner_options`.
+    alpha : tuple of float
+        The family's point.
     performance : HinfPerformance
         Checked against the models (:meth:`HinfPerformance.for_models`).
     gamma : float or None
@@ -104,41 +102,31 @@ def build_hinf_problem(
     margin : float
         The margin of phase 1.
     method : str
-        ``"theorem1"``: border (14) (H7); ``"delay-dependent"``: border (S11) (H9).
+        With data for `family`: the registered family's name.
     **inner_options
-        Passed to :func:`~.theorem1.build_theorem1_problem` (``observer_decay``, ``normalised``,
-        ...) or to :func:`~.delay_dependent_dobc.build_delay_dependent_problem` (``tau_max``,
-        ``tau_rate``, ``decay_rate``, ``gain_bound``, ``observer_decay``): the inner LMI with
-        its own constraints.
+        With data for `family`: ``observer_decay``, ``tau_max``, ``tau_rate``, ``decay_rate``,
+        ``gain_bound`` of the inner LMI; with a family, only ``observer_decay``.
+
+    Raises
+    ------
+    ValueError
+        When the family gives no rows for a border (:meth:`LMIFamily.border_rows` is None).
     """
-    n, _, q, p, _ = data.sizes
-    if method == "delay-dependent":
-        model = build_delay_dependent_problem(data, alpha, bound=bound, **inner_options)
-        # (S11)'s rows: x, e, x(t - tau), x(t - h), [pi_hat], xdot, [E]
-        xdot = 3 * n + q + (p if data.has_uncertainty else 0)
-    elif method == "theorem1":
-        model = build_theorem1_problem(data, alpha, bound=bound, **inner_options)
-        xdot = None
-    else:
-        raise ValueError(f"method must be one of {METHODS}; got {method!r}")
+    family, observer_decay = as_family(family, method, inner_options)
+    rows = family.border_rows()
+    if rows is None:
+        raise ValueError(
+            f"performance: the LMI family {family.name!r} ({family.title}) cannot be bordered by "
+            "an H-infinity performance channel (it gives no border rows)"
+        )
+    model = family.build(alpha, bound=bound, observer_decay=observer_decay, normalised=False)
     X, Y, P2, H = (model.unknowns[key] for key in ("X", "Y", "P2", "H"))
-    C = picos.Constant
-    Bw, Cz = C("Bw", performance.Bw), C("Cz", performance.Cz)
-    Dz, Bxi = C("Dz", performance.Dz), C("Bxi", performance.Bxi)
-    nw, nz = performance.nw, performance.nz
-    size = model.lmi.shape[0]
     t = model.level
     g = picos.RealVariable("gamma") if gamma is None else float(gamma)
-
-    # (H6): the border columns; only the x and e rows (and, in (H9), the xdot rows) are non-zero.
-    w_rows = [Bw, P2 * Bxi + H * Bw]
-    if xdot is None:
-        w_rows.append(np.zeros((size - n - q, nw)))
-    else:
-        w_rows += [np.zeros((xdot - n - q, nw)), Bw, np.zeros((size - xdot - n, nw))]
-    Gw = picos.block([[row] for row in w_rows if row.shape[0] > 0])
-    z_rows = [X * Cz.T + Y.T * Dz.T, C("V", data.V).T * Dz.T, np.zeros((size - n - q, nz))]
-    Gz = picos.block([[row] for row in z_rows if row.shape[0] > 0])
+    Gw, Gz = border_columns(rows, performance, family.data.V, X, Y, P2, H)
+    Gw = picos.block([[row] for row in Gw if row.shape[0] > 0])
+    Gz = picos.block([[row] for row in Gz if row.shape[0] > 0])
+    nw, nz = performance.nw, performance.nz
     # (H7)
     M = picos.block(
         [
@@ -158,8 +146,8 @@ def build_hinf_problem(
 
 
 def solve_hinf(
-    data: Theorem1Data,
-    alpha: tuple[float, float, float, float],
+    family: Any,
+    alpha: tuple[float, ...],
     performance: HinfPerformance,
     *,
     gamma: float | None = None,
@@ -170,8 +158,8 @@ def solve_hinf(
     method: str = "theorem1",
     **inner_options: Any,
 ) -> HinfSolution:
-    """Solve (H7) or (H9) and check it with numpy: the smallest gamma (``gamma=None``) or a
-    given one.
+    """Solve a family's bordered LMI ((H7) or (H9)) and check it with numpy: the smallest
+    gamma (``gamma=None``) or a given one.
 
     With ``gamma=None``, phase 1 minimises gamma at each scale s of :data:`SCALE_GRID` (then
     at half and quarter decades around the best) and keeps the smallest certified gamma; a
@@ -179,7 +167,7 @@ def solve_hinf(
     :data:`GAMMA_SLACKS`. With a given gamma, phase 2 runs at that gamma for each scale and
     keeps the smallest level t. A given `scale` replaces the search. The report's
     ``certified_gamma`` (H8) is recomputed from the certificate, never read from the solver.
-    `method` and `inner_options` are as for :func:`build_hinf_problem`.
+    `family`, `method` and `inner_options` are as for :func:`build_hinf_problem`.
 
     Raises
     ------
@@ -187,9 +175,8 @@ def solve_hinf(
         When no gamma tried gives a certificate that passes the numpy check; the message names
         the smallest gamma tried (and, for a given gamma, the smallest phase 1 certifies).
     """
-    if method not in METHODS:
-        raise ValueError(f"method must be one of {METHODS}; got {method!r}")
-    solve = _Solver(data, alpha, performance, solver, options, bound, method, inner_options)
+    family, decay = as_family(family, method, inner_options)
+    solve = _Solver(family, alpha, performance, solver, options, bound, decay)
     scales = SCALE_GRID if scale is None else (float(scale),)
     if gamma is None:
         best = solve.smallest_gamma(scales, refine=scale is None)
@@ -201,7 +188,7 @@ def solve_hinf(
         best.info["solves"] = solve.log
         return best
     tried = [entry["gamma"] for entry in solve.log if entry.get("gamma") is not None]
-    lmi, inner = ("(H9)", "(S11)") if method == "delay-dependent" else ("(H7)", "(14)")
+    lmi, inner = bordered_name(family), family.lmi
     if gamma is None and not tried:
         raise InfeasibleLMIError(
             f"LMI {lmi} is infeasible for every gamma up to the bound {bound:g} at every scale "
@@ -226,55 +213,43 @@ def solve_hinf(
     )
 
 
+def bordered_name(family: Any) -> str:
+    """How messages name a family's bordered LMI: (H7) for (14), (H9) for (S11)."""
+    return BORDERED_NAMES.get(family.lmi, f"{family.lmi} bordered")
+
+
+#: The theory page's numbers of the bordered LMIs, by the inner LMI's.
+BORDERED_NAMES = {"(14)": "(H7)", "(S11)": "(H9)"}
+
+
 @dataclass
 class _Solver:
     """The solves of one design, with their log."""
 
-    data: Theorem1Data
-    alpha: tuple[float, float, float, float]
+    family: Any
+    alpha: tuple[float, ...]
     performance: HinfPerformance
     solver: str
     options: Mapping[str, Any] | None
     bound: float
-    method: str
-    inner_options: Mapping[str, Any]
+    observer_decay: float
 
     def __post_init__(self) -> None:
         self.log: list[dict[str, Any]] = []
-
-    def _check(self, certificate: dict[str, np.ndarray], gamma: float, scale: float) -> HinfReport:
-        """The numpy check of the bordered LMI, with the inner check's own options."""
-        opts = self.inner_options
-        if self.method == "delay-dependent":
-            keys = ("tau_max", "tau_rate", "decay_rate", "gain_bound")
-            return check_hinf_dd_certificate(
-                self.data,
-                self.alpha,
-                self.performance,
-                certificate,
-                gamma,
-                scale,
-                **{k: opts[k] for k in keys if k in opts},
-            )
-        extra = {k: opts[k] for k in ("decay_rate", "gain_bound") if k in opts}
-        return check_hinf_certificate(
-            self.data, self.alpha, self.performance, certificate, gamma, scale, **extra
-        )
 
     def _solve(
         self, gamma: float | None, scale: float, margin: float = PHASE1_MARGINS[0]
     ) -> HinfSolution | None:
         """One solve, logged; a certificate that passes the numpy check, or None."""
         model = build_hinf_problem(
-            self.data,
+            self.family,
             self.alpha,
             self.performance,
             gamma=gamma,
             scale=scale,
             bound=self.bound,
             margin=margin,
-            method=self.method,
-            **self.inner_options,
+            observer_decay=self.observer_decay,
         )
         outcome = solve_problem(model.problem, self.solver, self.options)
         ok = outcome.pop("ok") and model.level.value is not None
@@ -284,8 +259,10 @@ class _Solver:
         self.log.append(outcome)
         if level is None or not level < 0 or not math.isfinite(stated or math.nan):
             return None
-        certificate = model.certificate()
-        report = self._check(certificate, stated, scale)
+        certificate = model.inner.complete(read_values(model.inner.unknowns))
+        report = check_bordered(
+            self.family, self.alpha, self.performance, certificate, stated, scale
+        )
         outcome["check"] = "passed" if report.feasible else "failed the numpy check"
         if not report.feasible:
             return None

@@ -15,8 +15,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from .._validation import as_matrix, finite_number, require_model
-from ..systems import UncertainDelaySystem
+from ..._validation import as_matrix, finite_number, require_model
+from ...systems import UncertainDelaySystem
 
 __all__ = [
     "CERTIFICATE_KEYS",

@@ -108,10 +108,10 @@ from typing import Any
 import numpy as np
 import picos
 
-from ..systems import UncertainDelaySystem
-from .brl_check import check_weight
-from .size import SDPSize, sdp_size
-from .solve import read_values
+from ...systems import UncertainDelaySystem
+from ..brl.check import check_weight
+from ..core.size import SDPSize, sdp_size
+from ..core.solve import read_values
 
 __all__ = ["BRLProblem", "brl_size", "build_brl_problem"]
 

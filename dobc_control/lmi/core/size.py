@@ -14,7 +14,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 from dataclasses import dataclass
 
-from ..exceptions import DesignError
+from ...exceptions import DesignError
 
 __all__ = ["BYTES_PER_KKT_ENTRY", "DEFAULT_MEMORY_LIMIT", "SDPSize", "sdp_size"]
 

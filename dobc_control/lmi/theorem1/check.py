@@ -15,7 +15,8 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .data import Theorem1Data
+from ..core.blocks import observer_block
+from ..core.data import Theorem1Data
 
 __all__ = ["CertificateReport", "check_certificate", "implied_gains", "lmi14_matrix"]
 
@@ -176,7 +177,7 @@ def lmi14_matrix(
     L12 = B @ V - Q4
     L13 = Ad @ X - Q2 + Q1.T
     L14 = -Q3 + Q1.T
-    L22 = P2 @ W + W.T @ P2 + H @ B @ V + V.T @ B.T @ H.T + 2 * beta * P2
+    L22 = observer_block(W, B, V, P2, H) + 2 * beta * P2
     L23 = Q4.T
     L24 = Q4.T
     # (S12): exp(-2 beta tau_max) <= exp(-2 beta tau) on the delayed P1 term; 1 when beta = 0.

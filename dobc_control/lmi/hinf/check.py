@@ -25,17 +25,17 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ..performance import HinfPerformance
-from .certificate import check_certificate, lmi14_matrix
-from .data import Theorem1Data
-from .delay_dependent_dobc_check import (
-    check_delay_dependent_certificate,
-    delay_dependent_matrix,
-)
+from ...performance import HinfPerformance
+from ..core.blocks import matmul
+from ..core.data import Theorem1Data
+from ..family import BorderRows, FamilyOptions, get_family
 
 __all__ = [
     "HinfReport",
+    "as_family",
+    "border_columns",
     "certified_gamma",
+    "check_bordered",
     "check_hinf_certificate",
     "check_hinf_dd_certificate",
     "hinf_columns",
@@ -98,6 +98,63 @@ class HinfReport:
         return "\n".join(lines)
 
 
+def as_family(
+    target: Any, method: Any = "theorem1", inner_options: Mapping[str, Any] | None = None
+) -> tuple[Any, float]:
+    """(family, observer_decay): `target` itself when it is a family instance, else the
+    registered family `method` built on the data `target` with `inner_options` (``tau_max``,
+    ``tau_rate``, ``decay_rate``, ``gain_bound``, ``observer_decay``)."""
+    opts = dict(inner_options or {})
+    decay = float(opts.pop("observer_decay", 0.0))
+    if not isinstance(target, Theorem1Data):
+        return target, decay
+    family = get_family(method)
+    options = FamilyOptions(
+        tau_max=opts.pop("tau_max", math.inf),
+        tau_rate=opts.pop("tau_rate", target.tau_rate),
+        decay_rate=opts.pop("decay_rate", 0.0),
+        gain_bound=opts.pop("gain_bound", None),
+    )
+    opts.pop("normalised", None)
+    if opts:
+        raise TypeError(f"unexpected options of the inner LMI: {', '.join(sorted(opts))}")
+    return family(target, options), decay
+
+
+def border_columns(
+    rows: BorderRows, performance: HinfPerformance, V: NDArray, X: Any, Y: Any, P2: Any, H: Any
+) -> tuple[list[Any], list[Any]]:
+    """The row blocks of the border columns G_w, G_z of (H6), top to bottom.
+
+    Written once for both transcriptions: the unknowns X, Y, P2, H may be PICOS expressions
+    (the model) or numpy arrays (the check). Only the x rows (first n) and the e rows (next q)
+    are non-zero, and the rows `xdot` of a Schur complement of x' (in (S11))::
+
+        G_w = [Bw; P2 Bxi + H Bw; 0; (Bw on xdot); 0],   G_z = [X Cz' + Y' Dz'; V' Dz'; 0].
+    """
+    n, q = rows.x.stop, rows.e.stop - rows.e.start
+    if rows.x.start != 0 or rows.e.start != n:
+        raise ValueError("a family's x and e rows must come first, in that order, to be bordered")
+    Bw, Cz, Dz, Bxi = performance.Bw, performance.Cz, performance.Dz, performance.Bxi
+    nw, nz = performance.nw, performance.nz
+    w_rows = [Bw, matmul(P2, Bxi) + matmul(H, Bw)]
+    if rows.xdot is None:
+        w_rows.append(np.zeros((rows.size - n - q, nw)))
+    else:
+        start, stop = rows.xdot.start, rows.xdot.stop
+        w_rows += [np.zeros((start - n - q, nw)), Bw, np.zeros((rows.size - stop, nw))]
+    z_rows = [matmul(X, Cz.T) + matmul(Y.T, Dz.T), V.T @ Dz.T, np.zeros((rows.size - n - q, nz))]
+    return w_rows, z_rows
+
+
+def _numpy_columns(
+    family: Any, performance: HinfPerformance, certificate: Mapping[str, ArrayLike]
+) -> tuple[NDArray, NDArray]:
+    X, Y, P2, H = (np.asarray(certificate[k], dtype=float) for k in ("X", "Y", "P2", "H"))
+    w_rows, z_rows = border_columns(family.border_rows(), performance, family.data.V, X, Y, P2, H)
+    return np.vstack(w_rows), np.vstack(z_rows)
+
+
 def hinf_columns(
     data: Theorem1Data,
     performance: HinfPerformance,
@@ -105,25 +162,12 @@ def hinf_columns(
     rows: int,
     xdot: slice | None = None,
 ) -> tuple[NDArray, NDArray]:
-    """The border columns G_w, G_z of (H6), each with `rows` rows (those of the inner matrix).
-
-    Only the x rows (first n) and the e rows (next q) are non-zero, and for (H9) also the rows
-    `xdot` of the Schur complement of xdot in (S11)::
-
-        G_w = [Bw; P2 Bxi + H Bw; 0; (Bw on xdot)],   G_z = [X Cz' + Y' Dz'; V' Dz'; 0].
-    """
+    """The border columns G_w, G_z of (H6), each with `rows` rows (those of the inner matrix)."""
     n, _, q, _, _ = data.sizes
     X, Y, P2, H = (np.asarray(certificate[k], dtype=float) for k in ("X", "Y", "P2", "H"))
-    Bw, Cz, Dz, Bxi = performance.Bw, performance.Cz, performance.Dz, performance.Bxi
-    Gw = np.zeros((rows, performance.nw))
-    Gz = np.zeros((rows, performance.nz))
-    Gw[:n] = Bw
-    Gw[n : n + q] = P2 @ Bxi + H @ Bw
-    if xdot is not None:
-        Gw[xdot] = Bw
-    Gz[:n] = X @ Cz.T + Y.T @ Dz.T
-    Gz[n : n + q] = data.V.T @ Dz.T
-    return Gw, Gz
+    layout = BorderRows(size=rows, x=slice(0, n), e=slice(n, n + q), xdot=xdot)
+    w_rows, z_rows = border_columns(layout, performance, data.V, X, Y, P2, H)
+    return np.vstack(w_rows), np.vstack(z_rows)
 
 
 def bordered(M: NDArray, Gw: NDArray, Gz: NDArray, gamma: float, scale: float) -> NDArray:
@@ -161,11 +205,11 @@ def hinf_matrix(
     scale : float
         s > 0 of (H5), the weight of the H-infinity term against the functional.
     **lmi14_options
-        Passed to :func:`~.certificate.lmi14_matrix`.
+        ``decay_rate``, ``gain_bound`` of (14).
     """
-    M14, _ = lmi14_matrix(data, alpha, certificate, **lmi14_options)
-    Gw, Gz = hinf_columns(data, performance, certificate, M14.shape[0])
-    return bordered(M14, Gw, Gz, gamma, scale)
+    family, _ = as_family(data, "theorem1", lmi14_options)
+    Gw, Gz = _numpy_columns(family, performance, certificate)
+    return bordered(family.matrix(alpha, certificate), Gw, Gz, gamma, scale)
 
 
 def certified_gamma(M14: NDArray, G: NDArray) -> float:
@@ -178,6 +222,29 @@ def certified_gamma(M14: NDArray, G: NDArray) -> float:
     return float(np.linalg.norm(scaled, 2) ** 2) if scaled.size else 0.0
 
 
+def check_bordered(
+    family: Any,
+    point: tuple[float, ...],
+    performance: HinfPerformance,
+    certificate: Mapping[str, ArrayLike],
+    gamma: float,
+    scale: float = 1.0,
+) -> HinfReport:
+    """Check a family's bordered LMI ((H7), (H9)) at `certificate`, `gamma` and `scale`, and
+    recompute the certified gamma (H8).
+
+    Parameters
+    ----------
+    family : LMI family instance
+        The inner LMI, whose own numpy check (:meth:`LMIFamily.check`) gives the inner matrix.
+    point, performance, certificate, gamma, scale
+        The family's point; the channel; the unknowns; gamma and s of (H5).
+    """
+    base = family.check(point, certificate)
+    Gw, Gz = _numpy_columns(family, performance, certificate)
+    return _report(base, base.matrix, Gw, Gz, gamma, scale, base.violated_blocks)
+
+
 def check_hinf_certificate(
     data: Theorem1Data,
     alpha: tuple[float, float, float, float],
@@ -187,21 +254,11 @@ def check_hinf_certificate(
     scale: float = 1.0,
     **lmi14_options: Any,
 ) -> HinfReport:
-    """Check (H7) at `certificate`, `gamma` and `scale`, and recompute the certified gamma (H8).
-
-    Parameters
-    ----------
-    data, alpha, performance, certificate, gamma, scale, **lmi14_options
-        As for :func:`hinf_matrix`; `lmi14_options` also reach
-        :func:`~.certificate.check_certificate`.
-
-    Returns
-    -------
-    HinfReport
+    """Check (H7) at `certificate`, `gamma` and `scale`, and recompute the certified gamma (H8)
+    (:func:`check_bordered` for Theorem 1; `lmi14_options` are ``decay_rate``, ``gain_bound``).
     """
-    base = check_certificate(data, alpha, certificate, **lmi14_options)
-    Gw, Gz = hinf_columns(data, performance, certificate, base.matrix.shape[0])
-    return _report(base, base.matrix, Gw, Gz, gamma, scale, base.violated_blocks)
+    family, _ = as_family(data, "theorem1", lmi14_options)
+    return check_bordered(family, alpha, performance, certificate, gamma, scale)
 
 
 def check_hinf_dd_certificate(
@@ -217,22 +274,16 @@ def check_hinf_dd_certificate(
     decay_rate: float = 0.0,
     gain_bound: float | None = None,
 ) -> HinfReport:
-    """Check (H9), (S11) bordered as (H7) with G_w also on the xdot rows, and recompute (H8).
-
-    Parameters
-    ----------
-    data, performance, certificate, gamma, scale
-        As for :func:`check_hinf_certificate`; the certificate holds the unknowns of (S11).
-    scalars, tau_max, tau_rate, decay_rate, gain_bound
-        As for :func:`~.delay_dependent_dobc_check.check_delay_dependent_certificate`.
-    """
-    options = {"tau_max": tau_max, "tau_rate": tau_rate, "decay_rate": decay_rate}
-    base = check_delay_dependent_certificate(
-        data, scalars, certificate, gain_bound=gain_bound, **options
-    )
-    _, slices = delay_dependent_matrix(data, scalars, certificate, **options)
-    Gw, Gz = hinf_columns(data, performance, certificate, base.matrix.shape[0], xdot=slices[5])
-    return _report(base, base.matrix, Gw, Gz, gamma, scale, base.violated_blocks)
+    """Check (H9), (S11) bordered as (H7) with G_w also on the xdot rows, and recompute (H8)
+    (:func:`check_bordered` for the delay-dependent family)."""
+    options = {
+        "tau_max": tau_max,
+        "tau_rate": tau_rate,
+        "decay_rate": decay_rate,
+        "gain_bound": gain_bound,
+    }
+    family, _ = as_family(data, "delay-dependent", options)
+    return check_bordered(family, scalars, performance, certificate, gamma, scale)
 
 
 def _report(

@@ -22,7 +22,7 @@ from dataclasses import dataclass
 import numpy as np
 import picos
 
-from .delay_dependent_check import DelayCondition, MatrixInequality
+from ..stability.check import DelayCondition, MatrixInequality
 
 __all__ = ["DelayProblem", "build_delay_problem"]
 

@@ -19,8 +19,8 @@ import numpy as np
 import picos
 from numpy.typing import NDArray
 
-from ..exceptions import InfeasibleLMIError
-from .clarabel import solve_with_clarabel
+from ...exceptions import InfeasibleLMIError
+from ..core.clarabel import solve_with_clarabel
 
 __all__ = ["CheckReport", "SolvedLMI", "read_values", "solve_lmi", "solve_problem"]
 

@@ -21,9 +21,11 @@ from dataclasses import dataclass
 import numpy as np
 import picos
 
-from .data import Theorem1Data
-from .size import SDPSize, sdp_size
-from .solve import read_values
+from ..core.blocks import observer_block
+from ..core.data import Theorem1Data
+from ..core.posing import pose_level
+from ..core.size import SDPSize, sdp_size
+from ..core.solve import read_values
 
 __all__ = [
     "DD_UNKNOWNS",
@@ -132,7 +134,6 @@ def build_delay_dependent_problem(
     if known_rate:
         Q = picos.SymmetricVariable("Q_bar", n)
         unknowns["Q_bar"] = Q
-    t = picos.RealVariable("t")
 
     # (S11), upper blocks keyed (row, column); rows are x, e, x(t - tau), x(t - h), pi_hat,
     # then the Schur rows xdot (S10) and eps^(1/2) E (S8); see the theory page.
@@ -148,7 +149,7 @@ def build_delay_dependent_problem(
         (0, 2): Ad * X + g * (Z - S),
         (0, 3): g * S,
         (0, 5): AXBY.T,
-        (1, 1): P2 * W + W.T * P2 + H * B * V + V.T * B.T * H.T + 2 * beta * P2,
+        (1, 1): observer_block(W, B, V, P2, H) + 2 * beta * P2,
         (1, 5): V.T * B.T,
         (2, 2): M33,
         (2, 3): g * (Z - S),
@@ -174,12 +175,6 @@ def build_delay_dependent_problem(
         )
     lmi = picos.block(_symmetric_rows(upper))
 
-    problem = picos.Problem()
-    problem.set_objective("min", t)
-    problem.add_constraint(lmi << t * picos.I(lmi.shape[0]))
-    if observer_decay > 0:
-        L22 = P2 * W + W.T * P2 + H * B * V + V.T * B.T * H.T
-        problem.add_constraint(L22 + 2 * observer_decay * P2 << t * picos.I(q))
     # (S5): positivity of the functional and the reciprocally convex matrix (S7).
     positives = [P2, R, Z, picos.block([[Z, S], [S.T, Z]])]
     if known_rate:
@@ -190,10 +185,10 @@ def build_delay_dependent_problem(
         # (S13): X >= I and [[kappa^2 I, Y], [Y', I]] >= 0 give ||K|| <= ||Y|| ||X^-1|| <= kappa.
         positives.append(X - picos.I(n))
         positives.append(picos.block([[gain_bound**2 * np.eye(m), Y], [Y.T, np.eye(n)]]))
-    for positive in positives:
-        problem.add_constraint(positive >> -t * picos.I(positive.shape[0]))
-    for var in unknowns.values():
-        problem.add_constraint(abs(var) <= bound)
+    decay = [observer_block(W, B, V, P2, H) + 2 * observer_decay * P2] if observer_decay > 0 else []
+    problem, t = pose_level(
+        lmi, positives=positives, unknowns=unknowns, bound=bound, levelled=decay
+    )
     return DelayDependentProblem(problem=problem, unknowns=unknowns, level=t, lmi=lmi, n=n)
 
 

@@ -15,8 +15,9 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .certificate import implied_gains
-from .data import Theorem1Data
+from ..core.blocks import observer_block
+from ..core.data import Theorem1Data
+from ..theorem1.check import implied_gains
 
 __all__ = ["DelayDependentReport", "check_delay_dependent_certificate", "delay_dependent_matrix"]
 
@@ -137,7 +138,7 @@ def delay_dependent_matrix(
         (0, 2): Ad @ X + g * (Z - S),
         (0, 3): g * S,
         (0, 5): closed.T,
-        (1, 1): P2 @ W + W.T @ P2 + H @ B @ V + V.T @ B.T @ H.T + 2 * beta * P2,
+        (1, 1): observer_block(W, B, V, P2, H) + 2 * beta * P2,
         (1, 5): (B @ V).T,
         (2, 2): -mu_term * (1 - rate) * g * Q - g * (2 * Z - S - S.T),
         (2, 3): g * (Z - S),

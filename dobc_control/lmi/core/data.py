@@ -11,8 +11,8 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from .._validation import require_model
-from ..systems import ExosystemDisturbance, UncertainDelaySystem
+from ..._validation import require_model
+from ...systems import ExosystemDisturbance, UncertainDelaySystem
 
 __all__ = ["Theorem1Data", "check_alpha"]
 

@@ -16,9 +16,11 @@ from dataclasses import dataclass
 import numpy as np
 import picos
 
-from .data import Theorem1Data
-from .size import SDPSize, sdp_size
-from .solve import read_values
+from ..core.blocks import observer_block
+from ..core.data import Theorem1Data
+from ..core.posing import pose_level
+from ..core.size import SDPSize, sdp_size
+from ..core.solve import read_values
 
 __all__ = ["UNKNOWNS", "Theorem1Problem", "build_theorem1_problem", "theorem1_size"]
 
@@ -38,6 +40,10 @@ class Theorem1Problem:
     def certificate(self) -> dict[str, np.ndarray]:
         """The unknowns' values after a solve, as numpy arrays keyed as :data:`UNKNOWNS`."""
         return read_values(self.unknowns)
+
+    def complete(self, values: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+        """`values` as the certificate (every unknown of (14) is in the model)."""
+        return values
 
 
 def theorem1_size(data: Theorem1Data, *, observer_decay: float = 0.0) -> SDPSize:
@@ -108,7 +114,6 @@ def build_theorem1_problem(
     Q2 = picos.RealVariable("Q2_bar", (n, n))
     Q3 = picos.RealVariable("Q3_bar", (n, n))
     Q4 = picos.RealVariable("Q4_bar", (n, q))
-    t = picos.RealVariable("t")
 
     # The blocks of (14), named as in the paper.
     beta = float(decay_rate)
@@ -121,7 +126,7 @@ def build_theorem1_problem(
     L12 = B * V - Q4
     L13 = Ad * X - Q2 + Q1.T
     L14 = -Q3 + Q1.T
-    L22 = P2 * W + W.T * P2 + H * B * V + V.T * B.T * H.T
+    L22 = observer_block(W, B, V, P2, H)
     L23 = Q4.T
     L24 = Q4.T
     L33 = (tau_D - 1) * P1 + Q2 + Q2.T
@@ -154,18 +159,11 @@ def build_theorem1_problem(
         ]
     M = picos.block(rows)
 
-    problem = picos.Problem()
-    problem.set_objective("min", t)
-    problem.add_constraint(M << t * picos.I(M.shape[0]))
-    if observer_decay > 0:
-        problem.add_constraint(L22 + 2 * observer_decay * P2 << t * picos.I(q))
     positives = [X, P1, P2]
     if gain_bound is not None:
         # (S13): X >= I and ||Y|| <= kappa, so ||K|| = ||Y X^-1|| <= kappa.
         positives[0] = X - picos.I(n)
         positives.append(picos.block([[gain_bound**2 * np.eye(m), Y], [Y.T, np.eye(n)]]))
-    for positive in positives:
-        problem.add_constraint(positive >> -t * picos.I(positive.shape[0]))
     unknowns = {
         "X": X,
         "P1_bar": P1,
@@ -177,12 +175,16 @@ def build_theorem1_problem(
         "Q3_bar": Q3,
         "Q4_bar": Q4,
     }
-    for key, var in unknowns.items():
-        # ||Z||_F <= r_Z <= bound rather than ||Z||_F <= bound: the same set, posed as CVXPY
-        # poses it; with the bridge's columns for symmetric unknowns Clarabel then receives
-        # CVXPY's problem up to column order and round-off (24 iterations instead of 27 on a
-        # feasible 14-state plant, CVXPY 24).
-        norm = picos.RealVariable(f"norm_{key}")
-        problem.add_constraint(abs(var) <= norm)
-        problem.add_constraint(norm <= bound)
+    # ||Z||_F <= r_Z <= bound rather than ||Z||_F <= bound: the same set, posed as CVXPY
+    # poses it; with the bridge's columns for symmetric unknowns Clarabel then receives
+    # CVXPY's problem up to column order and round-off (24 iterations instead of 27 on a
+    # feasible 14-state plant, CVXPY 24).
+    problem, t = pose_level(
+        M,
+        positives=positives,
+        unknowns=unknowns,
+        bound=bound,
+        levelled=[L22 + 2 * observer_decay * P2] if observer_decay > 0 else [],
+        norm_variables=True,
+    )
     return Theorem1Problem(problem=problem, unknowns=unknowns, level=t, lmi=M)

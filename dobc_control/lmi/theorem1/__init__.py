@@ -1,0 +1,95 @@
+"""Theorem 1 of the paper: the delay-independent LMI (14), as an LMI family.
+
+:mod:`.model` poses (14) in PICOS, :mod:`.check` evaluates it with numpy (never PICOS); the
+family class :class:`Theorem1` is what the design pipeline and the registry know.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from typing import Any, ClassVar
+
+from numpy.typing import NDArray
+
+from ..core.data import Theorem1Data, check_alpha
+from ..core.size import SDPSize
+from ..family import BorderRows, FamilyOptions
+from .check import CertificateReport, check_certificate, lmi14_matrix
+from .model import Theorem1Problem, build_theorem1_problem, theorem1_size
+
+__all__ = [
+    "CertificateReport",
+    "Theorem1",
+    "Theorem1Problem",
+    "build_theorem1_problem",
+    "check_certificate",
+    "lmi14_matrix",
+    "theorem1_size",
+]
+
+
+class Theorem1:
+    """LMI (14) of Theorem 1 (delay-independent): the point is alpha_1..alpha_4 of (22)-(25).
+
+    With ``decay_rate`` it is (S12) (a decay for delays up to the plant's tau_max), with
+    ``gain_bound`` (S13).
+    """
+
+    name: ClassVar[str] = "theorem1"
+    lmi: ClassVar[str] = "(14)"
+    title: ClassVar[str] = "Theorem 1"
+    point_name: ClassVar[str] = "alpha"
+    point_help: ClassVar[str] = "four positive numbers"
+    point_size: ClassVar[int] = 4
+    default_point: ClassVar[tuple[float, ...]] = (1.0, 1.0, 1.0, 1.0)
+    options: ClassVar[frozenset[str]] = frozenset({"decay_rate", "gain_bound"})
+
+    def __init__(self, data: Theorem1Data, options: FamilyOptions) -> None:
+        self.data = data
+        self.options = options
+
+    @classmethod
+    def covered_delays(cls, plant: Any, unknown_rate: bool) -> tuple[float, float | None]:
+        """(inf, plant.tau_rate): (14) holds for every delay of rate at most tau_rate."""
+        del unknown_rate  # not an option of (14): refused before this is asked
+        return math.inf, plant.tau_rate
+
+    @staticmethod
+    def check_point(point: Any) -> tuple[float, ...]:
+        return check_alpha(point)
+
+    def describe(self) -> str:
+        return "Theorem 1, LMI (14): delay-independent, tau_max = inf"
+
+    def size(self, *, observer_decay: bool) -> SDPSize:
+        return theorem1_size(self.data, observer_decay=float(observer_decay))
+
+    def _extra(self) -> dict[str, Any]:
+        return {"decay_rate": self.options.decay_rate, "gain_bound": self.options.gain_bound}
+
+    def build(
+        self, point: tuple[float, ...], *, bound: float, observer_decay: float, normalised: bool
+    ) -> Theorem1Problem:
+        return build_theorem1_problem(
+            self.data,
+            point,  # type: ignore[arg-type]
+            bound=bound,
+            observer_decay=observer_decay,
+            normalised=normalised,
+            **self._extra(),
+        )
+
+    def check(
+        self, point: tuple[float, ...], certificate: Mapping[str, NDArray]
+    ) -> CertificateReport:
+        return check_certificate(self.data, point, certificate, **self._extra())  # type: ignore[arg-type]
+
+    def matrix(self, point: tuple[float, ...], certificate: Mapping[str, NDArray]) -> NDArray:
+        decay = self.options.decay_rate
+        return lmi14_matrix(self.data, point, certificate, decay_rate=decay)[0]  # type: ignore[arg-type]
+
+    def border_rows(self) -> BorderRows:
+        n, _, q, p, r = self.data.sizes
+        size = 3 * n + q + (2 * r + p if self.data.has_uncertainty else 0)
+        return BorderRows(size=size, x=slice(0, n), e=slice(n, n + q))
