@@ -23,6 +23,8 @@ from .analysis import analyse_design, steady_state_error
 from .design import ControllerObserver, dobc_design, verify_certificate
 from .examples import fighter
 from .exceptions import DesignError
+from .lmi import get_family
+from .lmi.hinf.model import bordered_name
 from .plotting import plot_compensation, plot_disturbance_estimate, plot_states
 from .simulate import simulate
 from .spec import load_spec
@@ -147,23 +149,18 @@ def run_case(
     units: Sequence[str] | None = None,
 ) -> dict[str, Any]:
     """Design, check and (optionally) simulate one case; write its figures; return its report."""
-    theorem1 = design_kwargs.get("method", "theorem1") == "theorem1"
-    lmi = ("(H7)" if theorem1 else "(H9)") if design_kwargs.get("performance") else _LMI[theorem1]
+    family = get_family(design_kwargs.get("method", "theorem1"))
+    lmi = bordered_name(family) if design_kwargs.get("performance") else family.lmi
     step(f"solving LMI {lmi}")
     start = time.perf_counter()
     design = dobc_design(plant, exo, **design_kwargs)
     design_time = time.perf_counter() - start
-    # (14) is checked again from the certificate alone; (S11)'s check is the design's own
-    # numpy report (dobc_control.lmi.delay_dependent.check)
-    check = (
-        verify_certificate(plant, exo, design.certificate, design.alpha)
-        if theorem1
-        else design.report
-    )
+    # The family's LMI is checked again from the certificate alone, with numpy.
+    check = design.family.check(design.point, design.certificate)
     report: dict[str, Any] = {
         "plant": plant.name,
         "method": design.method,
-        "lmi": _LMI[theorem1],
+        "lmi": family.lmi,
         "alpha": None if design.alpha is None else list(design.alpha),
         "scalars": None if design.scalars is None else list(design.scalars),
         "observer_decay": design.observer_decay,
@@ -187,7 +184,7 @@ def run_case(
     step("roots, delay margin and margins of (14)")
     # Without the structure (3) there is no uncertainty to scale, hence no margins to bisect.
     # The margins bisect (14) at the design's alpha, so a delay-dependent design has none.
-    analysis = analyse_design(plant, exo, design, robustness=plant.has_uncertainty and theorem1)
+    analysis = analyse_design(plant, exo, design, robustness=plant.has_uncertainty and design.alpha is not None)
     report["analysis"] = _analysis_summary(analysis)
     if simulation:
         report.update(_simulate_case(plant, exo, design, simulation, out, step, units))
@@ -316,7 +313,6 @@ def _analysis_summary(analysis) -> dict[str, Any]:
 
 
 # The LMI a design certifies, by whether it is Theorem 1's (else the delay-dependent (S11)).
-_LMI = {True: "(14)", False: "(S11)"}
 
 
 def _certificate_summary(report) -> dict[str, Any]:

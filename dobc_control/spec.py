@@ -60,7 +60,7 @@ from typing import Any
 
 import numpy as np
 
-from .design import METHODS
+from .design import SolverOptions, SynthesisOptions, design_options
 from .performance import HinfPerformance
 from .profiles import ConstantUncertainty, SinusoidalDelay, diagonal_from_sequences
 from .systems import ExosystemDisturbance, UncertainDelaySystem
@@ -86,6 +86,13 @@ class Spec:
     design: dict[str, Any] = field(default_factory=dict)
     simulation: dict[str, Any] | None = None
     """Keywords of :func:`~dobc_control.simulate` (``T``, ``x0``, ``xi0``, ...), or None."""
+
+    @property
+    def options(self) -> tuple[SynthesisOptions, SolverOptions]:
+        """The design's option objects, built from :attr:`design` by
+        :func:`~dobc_control.design.design_options`, as :func:`~dobc_control.dobc_design`
+        builds them from its keywords."""
+        return design_options(**self.design)
 
 
 _PLANT_KEYS = {
@@ -162,7 +169,12 @@ def parse_spec(document: dict[str, Any]) -> Spec:
         # simulate() takes the exosystem's state: lift d0 by least norm, as for dhat0.
         d0 = simulation.pop("d0")
         simulation["xi0"] = _build("simulation", lambda: exo.state_from_output(d0))
-    return Spec(plant=plant, exo=exo, design=design, simulation=simulation)
+    spec = Spec(plant=plant, exo=exo, design=design, simulation=simulation)
+    try:  # the design's options are checked here, once, by the lines dobc_design uses
+        spec.options  # noqa: B018
+    except (TypeError, ValueError) as exc:
+        raise SpecError(f"spec: design.{exc}") from exc
+    return spec
 
 
 # -- tables -------------------------------------------------------------------------------------
@@ -346,11 +358,6 @@ def _design_kwargs(table: dict) -> dict[str, Any]:
             if not isinstance(table[key], str):
                 raise SpecError(f"spec: design.{key} must be a string")
             kwargs[key] = table[key]
-    if kwargs.get("method", METHODS[0]) not in METHODS:
-        raise SpecError(
-            f"spec: design.method must be one of {', '.join(map(repr, METHODS))}; got "
-            f"{kwargs['method']!r}"
-        )
     if "scalars" in table:
         if table["scalars"] == "search":
             kwargs["scalars"] = "search"

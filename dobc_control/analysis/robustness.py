@@ -68,6 +68,7 @@ from numpy.typing import ArrayLike
 from .._validation import nonnegative_number, positive_number, require_model
 from ..design import ControllerObserver, dobc_design
 from ..exceptions import InfeasibleLMIError, SlowObserverWarning
+from ..lmi import get_family
 from ..parallel import check_executor, k_section
 from ..systems import ExosystemDisturbance, UncertainDelaySystem
 
@@ -451,7 +452,8 @@ def _bisect(
     """Bisection (a k-section with an executor) on a monotone feasibility: certified on
     [0, value], not beyond hi."""
     start = time.perf_counter()
-    searched = design_kw.get("method") == "delay-dependent" and "scalars" not in design_kw
+    family = get_family(design_kw.get("method", "theorem1"))
+    searched = family.point_name == "scalars" and "scalars" not in design_kw
     with warnings.catch_warnings():
         # A thread pool's workers share this filter: it bounds their own catch_warnings.
         warnings.simplefilter("ignore", SlowObserverWarning)

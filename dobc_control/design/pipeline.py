@@ -365,6 +365,7 @@ def _pair(
         report.L,
         compensate=synthesis.compensate,
         **points,
+        point=tuple(point),
         method=family.name,
         family=family,
         tau_max=family.options.tau_max,

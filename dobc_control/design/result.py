@@ -83,6 +83,9 @@ class ControllerObserver:
         The name of the LMI family certified, ``"theorem1"`` (LMI (14)) or
         ``"delay-dependent"`` (LMI (S11)) among the registered ones
         (:data:`dobc_control.lmi.FAMILIES`); None for gains given by hand.
+    point : tuple of float or None
+        The family's point of the certificate (``alpha`` for Theorem 1, ``scalars`` for
+        (S11), ``()`` for a family without one); None for gains given by hand.
     family : LMI family or None
         The family instance that posed and checked the certificate (its class is
         ``type(design.family)``); None for gains given by hand.
@@ -124,6 +127,7 @@ class ControllerObserver:
     V: NDArray | None = field(default=None, repr=False)
     method: str | None = None
     family: Any = field(default=None, repr=False)
+    point: tuple[float, ...] | None = None
     tau_max: float | None = None
     tau_rate: float | None = None
     scalars: tuple[float, float] | None = None
