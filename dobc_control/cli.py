@@ -184,7 +184,8 @@ def run_case(
     step("roots, delay margin and margins of (14)")
     # Without the structure (3) there is no uncertainty to scale, hence no margins to bisect.
     # The margins bisect (14) at the design's alpha, so a delay-dependent design has none.
-    analysis = analyse_design(plant, exo, design, robustness=plant.has_uncertainty and design.alpha is not None)
+    margins = plant.has_uncertainty and design.alpha is not None
+    analysis = analyse_design(plant, exo, design, robustness=margins)
     report["analysis"] = _analysis_summary(analysis)
     if simulation:
         report.update(_simulate_case(plant, exo, design, simulation, out, step, units))

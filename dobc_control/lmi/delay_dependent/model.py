@@ -114,13 +114,9 @@ def build_delay_dependent_problem(
     bound : float
         Frobenius-norm bound on every unknown, which keeps the problem bounded.
     """
-    n, m, q, p, r = data.sizes
-    eps, rho = scalars
+    n, m, q, _, _ = data.sizes
     h, beta = float(tau_max), float(decay_rate)
-    g = math.exp(-2 * beta * h)
-    C = picos.Constant
-    A, Ad, B = C("A", data.A), C("Ad", data.Ad), C("B", data.B)
-    W, V = C("W", data.W), C("V", data.V)
+    W, B, V = (picos.Constant(k, getattr(data, k)) for k in ("W", "B", "V"))
 
     X = picos.SymmetricVariable("X", n)
     P2 = picos.SymmetricVariable("P2", q)
@@ -135,6 +131,63 @@ def build_delay_dependent_problem(
         Q = picos.SymmetricVariable("Q_bar", n)
         unknowns["Q_bar"] = Q
 
+    upper = _s11_blocks(data, scalars, unknowns, h=h, beta=beta, tau_rate=tau_rate)
+    lmi = picos.block(_symmetric_rows(upper))
+
+    # (S5): positivity of the functional and the reciprocally convex matrix (S7).
+    positives = [P2, R, Z, picos.block([[Z, S], [S.T, Z]])]
+    if known_rate:
+        positives.append(Q)
+    if gain_bound is None:
+        positives.append(X)
+    else:
+        # (S13): X >= I and [[kappa^2 I, Y], [Y', I]] >= 0 give ||K|| <= ||Y|| ||X^-1|| <= kappa.
+        positives.append(X - picos.I(n))
+        positives.append(picos.block([[gain_bound**2 * np.eye(m), Y], [Y.T, np.eye(n)]]))
+    decay = [observer_block(W, B, V, P2, H) + 2 * observer_decay * P2] if observer_decay > 0 else []
+    problem, t = pose_level(
+        lmi, positives=positives, unknowns=unknowns, bound=bound, levelled=decay
+    )
+    return DelayDependentProblem(problem=problem, unknowns=unknowns, level=t, lmi=lmi, n=n)
+
+
+def _symmetric_rows(upper: dict[tuple[int, int], object]) -> list[list[object]]:
+    """The rows of the symmetric block matrix whose upper blocks are given (0 elsewhere)."""
+    present = sorted({i for i, _ in upper})
+    rows = []
+    for i in present:
+        row = []
+        for j in present:
+            if (i, j) in upper:
+                row.append(upper[i, j])
+            elif (j, i) in upper:
+                row.append(upper[j, i].T)  # type: ignore[attr-defined]
+            else:
+                row.append(0)
+        rows.append(row)
+    return rows
+
+
+def _s11_blocks(
+    data: Theorem1Data,
+    scalars: tuple[float, float],
+    unknowns: dict[str, picos.expressions.AffineExpression],
+    *,
+    h: float,
+    beta: float,
+    tau_rate: float | None,
+) -> dict[tuple[int, int], object]:
+    """The upper blocks of (S11), keyed (row, column)."""
+    _, _, _, p, r = data.sizes
+    eps, rho = scalars
+    g = math.exp(-2 * beta * h)
+    C = picos.Constant
+    A, Ad, B = C("A", data.A), C("Ad", data.Ad), C("B", data.B)
+    W, V = C("W", data.W), C("V", data.V)
+    X, P2, H, Y = (unknowns[k] for k in ("X", "P2", "H", "Y"))
+    R, Z, S = (unknowns[k] for k in ("R_bar", "Z_bar", "S_bar"))
+    known_rate = tau_rate is not None
+    Q = unknowns.get("Q_bar")
     # (S11), upper blocks keyed (row, column); rows are x, e, x(t - tau), x(t - h), pi_hat,
     # then the Schur rows xdot (S10) and eps^(1/2) E (S8); see the theory page.
     AXBY = A * X + B * Y
@@ -173,37 +226,4 @@ def build_delay_dependent_problem(
                 (6, 6): -picos.I(r),
             }
         )
-    lmi = picos.block(_symmetric_rows(upper))
-
-    # (S5): positivity of the functional and the reciprocally convex matrix (S7).
-    positives = [P2, R, Z, picos.block([[Z, S], [S.T, Z]])]
-    if known_rate:
-        positives.append(Q)
-    if gain_bound is None:
-        positives.append(X)
-    else:
-        # (S13): X >= I and [[kappa^2 I, Y], [Y', I]] >= 0 give ||K|| <= ||Y|| ||X^-1|| <= kappa.
-        positives.append(X - picos.I(n))
-        positives.append(picos.block([[gain_bound**2 * np.eye(m), Y], [Y.T, np.eye(n)]]))
-    decay = [observer_block(W, B, V, P2, H) + 2 * observer_decay * P2] if observer_decay > 0 else []
-    problem, t = pose_level(
-        lmi, positives=positives, unknowns=unknowns, bound=bound, levelled=decay
-    )
-    return DelayDependentProblem(problem=problem, unknowns=unknowns, level=t, lmi=lmi, n=n)
-
-
-def _symmetric_rows(upper: dict[tuple[int, int], object]) -> list[list[object]]:
-    """The rows of the symmetric block matrix whose upper blocks are given (0 elsewhere)."""
-    present = sorted({i for i, _ in upper})
-    rows = []
-    for i in present:
-        row = []
-        for j in present:
-            if (i, j) in upper:
-                row.append(upper[i, j])
-            elif (j, i) in upper:
-                row.append(upper[j, i].T)  # type: ignore[attr-defined]
-            else:
-                row.append(0)
-        rows.append(row)
-    return rows
+    return upper

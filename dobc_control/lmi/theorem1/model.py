@@ -97,14 +97,7 @@ def build_theorem1_problem(
     -------
     Theorem1Problem
     """
-    n, m, q, p, r = data.sizes
-    a1, a2, a3, a4 = alpha
-    C = picos.Constant
-
-    A, Ad, B = C("A", data.A), C("Ad", data.Ad), C("B", data.B)
-    W, V = C("W", data.W), C("V", data.V)
-    tau_D = data.tau_rate
-
+    n, m, q, _, _ = data.sizes
     X = picos.SymmetricVariable("X", n)
     P1 = picos.SymmetricVariable("P1_bar", n)
     P2 = picos.SymmetricVariable("P2", q)
@@ -115,8 +108,58 @@ def build_theorem1_problem(
     Q3 = picos.RealVariable("Q3_bar", (n, n))
     Q4 = picos.RealVariable("Q4_bar", (n, q))
 
+    unknowns = {
+        "X": X,
+        "P1_bar": P1,
+        "P2": P2,
+        "H": H,
+        "Y": Y,
+        "Q1_bar": Q1,
+        "Q2_bar": Q2,
+        "Q3_bar": Q3,
+        "Q4_bar": Q4,
+    }
+    rows, L22 = _lmi14_rows(data, alpha, unknowns, float(decay_rate), normalised)
+    M = picos.block(rows)
+
+    positives = [X, P1, P2]
+    if gain_bound is not None:
+        # (S13): X >= I and ||Y|| <= kappa, so ||K|| = ||Y X^-1|| <= kappa.
+        positives[0] = X - picos.I(n)
+        positives.append(picos.block([[gain_bound**2 * np.eye(m), Y], [Y.T, np.eye(n)]]))
+    # ||Z||_F <= r_Z <= bound rather than ||Z||_F <= bound: the same set, posed as CVXPY
+    # poses it; with the bridge's columns for symmetric unknowns Clarabel then receives
+    # CVXPY's problem up to column order and round-off (24 iterations instead of 27 on a
+    # feasible 14-state plant, CVXPY 24).
+    problem, t = pose_level(
+        M,
+        positives=positives,
+        unknowns=unknowns,
+        bound=bound,
+        levelled=[L22 + 2 * observer_decay * P2] if observer_decay > 0 else [],
+        norm_variables=True,
+    )
+    return Theorem1Problem(problem=problem, unknowns=unknowns, level=t, lmi=M)
+
+
+def _lmi14_rows(
+    data: Theorem1Data,
+    alpha: tuple[float, float, float, float],
+    unknowns: dict[str, picos.expressions.AffineExpression],
+    beta: float,
+    normalised: bool,
+) -> tuple[list[list[object]], picos.expressions.AffineExpression]:
+    """The block rows of (14) (of (S12) with the decay `beta`), and Lambda22 without decay."""
+    _, _, _, p, r = data.sizes
+    a1, a2, a3, a4 = alpha
+    C = picos.Constant
+    A, Ad, B = C("A", data.A), C("Ad", data.Ad), C("B", data.B)
+    W, V = C("W", data.W), C("V", data.V)
+    tau_D = data.tau_rate
+    X, P1, P2, H, Y = (unknowns[k] for k in ("X", "P1_bar", "P2", "H", "Y"))
+    Q1, Q2, Q3, Q4 = (unknowns[k] for k in ("Q1_bar", "Q2_bar", "Q3_bar", "Q4_bar"))
+
     # The blocks of (14), named as in the paper.
-    beta = float(decay_rate)
     L11 = A * X + B * Y + X * A.T + Y.T * B.T + P1 - Q1 - Q1.T
     if beta > 0:
         L11 += 2 * beta * X  # (S12)
@@ -157,34 +200,4 @@ def build_theorem1_problem(
             [0, s6 * Dunc.T * H.T, 0, 0, 0, -c6 * s6**2 * np.eye(p), 0],
             [0, 0, s7 * E2 * X, 0, 0, 0, -c7 * s7**2 * np.eye(r)],
         ]
-    M = picos.block(rows)
-
-    positives = [X, P1, P2]
-    if gain_bound is not None:
-        # (S13): X >= I and ||Y|| <= kappa, so ||K|| = ||Y X^-1|| <= kappa.
-        positives[0] = X - picos.I(n)
-        positives.append(picos.block([[gain_bound**2 * np.eye(m), Y], [Y.T, np.eye(n)]]))
-    unknowns = {
-        "X": X,
-        "P1_bar": P1,
-        "P2": P2,
-        "H": H,
-        "Y": Y,
-        "Q1_bar": Q1,
-        "Q2_bar": Q2,
-        "Q3_bar": Q3,
-        "Q4_bar": Q4,
-    }
-    # ||Z||_F <= r_Z <= bound rather than ||Z||_F <= bound: the same set, posed as CVXPY
-    # poses it; with the bridge's columns for symmetric unknowns Clarabel then receives
-    # CVXPY's problem up to column order and round-off (24 iterations instead of 27 on a
-    # feasible 14-state plant, CVXPY 24).
-    problem, t = pose_level(
-        M,
-        positives=positives,
-        unknowns=unknowns,
-        bound=bound,
-        levelled=[L22 + 2 * observer_decay * P2] if observer_decay > 0 else [],
-        norm_variables=True,
-    )
-    return Theorem1Problem(problem=problem, unknowns=unknowns, level=t, lmi=M)
+    return rows, L22
