@@ -2,8 +2,18 @@
 
 A companion to python-control for the design of Theorem 1 (LMI 14) and the simulation of the
 resulting closed loop with its true time-varying delay and uncertainty.
+
+This namespace holds the user's verbs and models. The rest lives in its subpackage:
+:mod:`dobc_control.design` (options, pipeline, searches), :mod:`dobc_control.lmi` (the LMI
+families and their registry, the solver bridge), :mod:`dobc_control.dde` (the DDE stepper),
+:mod:`dobc_control.simulate` (the closed loop). Names that moved out keep working here through
+0.x with a DeprecationWarning.
 """
 
+import importlib as _importlib
+import warnings as _warnings
+
+from . import dde, design, lmi  # noqa: F401  (the subpackages, as dc.lmi.FAMILIES)
 from .analysis import (
     Campaign,
     DelayStabilityResult,
@@ -34,28 +44,20 @@ from .analysis import (
     uncertainty_margin,
     verify_robust_feedback,
 )
-from .dde import DDEResult, LinearRHS, solve_dde
 from .design import ControllerObserver, dobc_design, verify_certificate
 from .exceptions import DesignError, InfeasibleLMIError, SlowObserverWarning
-from .lmi.delay_dependent.check import DelayDependentReport
-from .lmi.theorem1.check import CertificateReport
 from .performance import HinfPerformance
 from .plotting import plot_response
-from .realisation import RealisationChecker, RealisationError, RealisationWarning
-from .simulate import ClosedLoop, ClosedLoopResponse, ClosedLoopRHS, closed_loop, simulate
+from .realisation import RealisationError, RealisationWarning
+from .simulate import ClosedLoopResponse, simulate
 from .systems import ExosystemDisturbance, ExosystemWarning, UncertainDelaySystem
 
 __version__ = "0.1.0"
 
 __all__ = [
     "Campaign",
-    "CertificateReport",
-    "ClosedLoop",
-    "ClosedLoopRHS",
     "ClosedLoopResponse",
     "ControllerObserver",
-    "DDEResult",
-    "DelayDependentReport",
     "DelayStabilityResult",
     "DesignAnalysis",
     "DesignError",
@@ -64,10 +66,8 @@ __all__ = [
     "HarmonicSteadyState",
     "HinfPerformance",
     "InfeasibleLMIError",
-    "LinearRHS",
     "MarginResult",
     "MonteCarloResponse",
-    "RealisationChecker",
     "RealisationError",
     "RealisationWarning",
     "RobustFeedback",
@@ -76,7 +76,6 @@ __all__ = [
     "UncertainDelaySystem",
     "__version__",
     "analyse_design",
-    "closed_loop",
     "delay_dependent_stability",
     "delay_frequency_response",
     "delay_margin",
@@ -93,7 +92,6 @@ __all__ = [
     "sample_traces",
     "settling_time",
     "simulate",
-    "solve_dde",
     "spectral_abscissa",
     "stable_delay_intervals",
     "steady_state_amplitude",
@@ -102,3 +100,28 @@ __all__ = [
     "verify_certificate",
     "verify_robust_feedback",
 ]
+
+#: Names that moved out of this namespace: name -> the module that holds them now.
+_MOVED = {
+    "CertificateReport": "dobc_control.lmi.theorem1",
+    "DelayDependentReport": "dobc_control.lmi.delay_dependent",
+    "DDEResult": "dobc_control.dde",
+    "LinearRHS": "dobc_control.dde",
+    "solve_dde": "dobc_control.dde",
+    "ClosedLoop": "dobc_control.simulate",
+    "ClosedLoopRHS": "dobc_control.simulate",
+    "closed_loop": "dobc_control.simulate",
+    "RealisationChecker": "dobc_control.realisation",
+}
+
+
+def __getattr__(name: str):
+    if name in _MOVED:
+        module = _MOVED[name]
+        _warnings.warn(
+            f"dobc_control.{name} is deprecated and will be removed in 1.0; use {module}.{name}",
+            DeprecationWarning,
+            stacklevel=2,
+        )
+        return getattr(_importlib.import_module(module), name)
+    raise AttributeError(f"module 'dobc_control' has no attribute {name!r}")

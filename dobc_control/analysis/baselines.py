@@ -206,28 +206,7 @@ def robust_state_feedback(
         targets = [base * (1 + slack * 10**k) for k in range(_SLACK_RETRIES)]
     else:
         targets = [positive_number(gamma, "gamma")]
-    attempts = []
-    certificate = report = None
-    for target in targets:
-        model = build_brl_problem(plant, control_weight=rho, bound=bound, gamma=target)
-        solved = solve_lmi(
-            model.problem,
-            model.unknowns,
-            model.level,
-            functools.partial(_check_at, plant, rho, target),
-            solver=solver,
-            options=options,
-            lmi="the bounded-real LMI",
-        )
-        solved.info["gamma"] = target
-        attempts.append(solved.info)
-        try:
-            report = solved.verified()
-        except InfeasibleLMIError:
-            continue
-        solved.info["numpy_max_eig"] = report.max_eig
-        certificate = certificate_at(solved.certificate, target)
-        break
+    certificate, report, attempts = _phase2(plant, rho, bound, targets, solver, options)
     info["phase2"] = attempts
     info["time"] = time.perf_counter() - start
     if certificate is None or report is None:
@@ -260,6 +239,39 @@ def robust_state_feedback(
         bound_active=bound_active,
         solver=info,
     )
+
+
+def _phase2(
+    plant: Any,
+    rho: float,
+    bound: float,
+    targets: list[float],
+    solver: str,
+    options: dict[str, Any],
+) -> tuple[dict[str, Any] | None, Any, list[dict[str, Any]]]:
+    """The bounded-real LMI at each target gamma in turn, until one passes the numpy check:
+    (certificate, report, the attempts' records); (None, None, ...) when none does."""
+    attempts = []
+    for target in targets:
+        model = build_brl_problem(plant, control_weight=rho, bound=bound, gamma=target)
+        solved = solve_lmi(
+            model.problem,
+            model.unknowns,
+            model.level,
+            functools.partial(_check_at, plant, rho, target),
+            solver=solver,
+            options=options,
+            lmi="the bounded-real LMI",
+        )
+        solved.info["gamma"] = target
+        attempts.append(solved.info)
+        try:
+            report = solved.verified()
+        except InfeasibleLMIError:
+            continue
+        solved.info["numpy_max_eig"] = report.max_eig
+        return certificate_at(solved.certificate, target), report, attempts
+    return None, None, attempts
 
 
 def _infimum(

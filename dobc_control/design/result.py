@@ -296,8 +296,9 @@ class ControllerObserver:
         rows = [("method", self.family.describe())]
         if self.scalars is not None:
             searched = " (searched)" if "search" in self.solver else ""
-            eps, rho = self.scalars
-            rows.append(("scalars (epsilon, rho)", f"({eps:.4g}, {rho:.4g}){searched}"))
+            label = getattr(self.family, "point_label", "scalars")
+            values = ", ".join(f"{v:.4g}" for v in self.scalars)
+            rows.append((label, f"({values}){searched}"))
         if self.decay_rate > 0:
             rows.append(("decay_rate (held: V' + 2 beta V <= 0)", f"{self.decay_rate:g}"))
         if self.gain_bound is not None:

@@ -44,6 +44,7 @@ class DelayDependent:
     title: ClassVar[str] = "delay-dependent (S11)"
     point_name: ClassVar[str] = "scalars"
     point_help: ClassVar[str] = "(epsilon, rho) > 0"
+    point_label: ClassVar[str] = "scalars (epsilon, rho)"
     point_size: ClassVar[int] = 2
     default_point: ClassVar[str] = "search"
     options: ClassVar[frozenset[str]] = frozenset({"decay_rate", "gain_bound", "unknown_rate"})
