@@ -88,8 +88,10 @@ def cost_columns(rows: np.ndarray, X, Y, Qc, Rc):
     r"""The columns :math:`S_x^T[XC_q^T,\ Y^TC_r^T]` of (G5), whose Gram matrix is
     :math:`S_x^T(XQ_cX + Y^TR_cY)S_x`; `rows` is the selector of x in the bordered matrix."""
     Cq, Cr = psd_factor(Qc, "Qc"), psd_factor(Rc, "Rc")
-    return rows.T @ cp.hstack([X @ Cq.T, Y.T @ Cr.T]) if _is_cvx(X) else rows.T @ np.hstack(
-        [X @ Cq.T, Y.T @ Cr.T]
+    return (
+        rows.T @ cp.hstack([X @ Cq.T, Y.T @ Cr.T])
+        if _is_cvx(X)
+        else rows.T @ np.hstack([X @ Cq.T, Y.T @ Cr.T])
     )
 
 
@@ -105,8 +107,8 @@ def _border(M, G):
     return np.block([[M, G], [G.T, -np.eye(k)]])
 
 
-def theorem1_cost_matrix(data, alpha, u, Qc, Rc, *, free_weights: bool = True):
-    """(G5): the matrix of (14) (:func:`lmi14_by_terms`) bordered by the stage cost.
+def theorem1_cost_matrix(data, alpha, u, Qc, Rc, *, free_weights: bool = True, scale=1.0):
+    r"""(G5): the matrix of (14) (:func:`lmi14_by_terms`) bordered by the stage cost.
 
     With ``free_weights=False`` the form (G4) of the page: the free weights of (17) set to zero
     and the rows of :math:`\int\dot x` removed, which by Finsler's lemma has the same feasible
@@ -122,7 +124,7 @@ def theorem1_cost_matrix(data, alpha, u, Qc, Rc, *, free_weights: bool = True):
         keep = np.vstack([S[k] for k in S if k != "w"])
         M = keep @ M @ keep.T
         S = {k: v @ keep.T for k, v in S.items()}
-    return _border(M, cost_columns(S["x"], u["X"], u["Y"], Qc, Rc))
+    return _border(M, math.sqrt(scale) * cost_columns(S["x"], u["X"], u["Y"], Qc, Rc))
 
 
 def s11_cost_matrix(data, scalars, u, Qc, Rc, *, h: float, mu: float | None, beta: float = 0.0):
@@ -189,12 +191,17 @@ def best_sigma(X: np.ndarray, T: np.ndarray) -> float:
         s = math.exp(log_s)
         return float(np.trace(s**2 * np.linalg.inv(2 * s * X - T)))
 
-    res = minimize_scalar(value, bounds=(math.log(low) + 1e-9, math.log(low) + 30), method="bounded")
+    res = minimize_scalar(
+        value, bounds=(math.log(low) + 1e-9, math.log(low) + 30), method="bounded"
+    )
     return math.exp(res.x)
 
 
 def _solve(problem: cp.Problem, what: str, solver: str = "CLARABEL") -> None:
-    problem.solve(solver=solver)
+    try:
+        problem.solve(solver=solver)
+    except cp.SolverError as err:
+        raise RuntimeError(f"{what}: the solver failed ({err})") from err
     if problem.status not in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE):
         raise RuntimeError(f"{what}: the reference model did not solve ({problem.status})")
 
@@ -273,6 +280,7 @@ def solve_theorem1_cost(
     iterations: int = 4,
     free_weights: bool = False,
     solver: str = "CLARABEL",
+    scale: float = 1.0,
 ) -> dict:
     """Minimise (G7) subject to (G5), (G6) and positivity, for fixed alphas.
 
@@ -283,7 +291,8 @@ def solve_theorem1_cost(
     u = _theorem1_unknowns(data, free_weights)
     n = data.sizes[0]
     N, M1 = cp.Variable((n, n), symmetric=True), cp.Variable((n, n), symmetric=True)
-    base = _nsd(theorem1_cost_matrix(data, alpha, u, Qc, Rc, free_weights=free_weights), margin)
+    base = theorem1_cost_matrix(data, alpha, u, Qc, Rc, free_weights=free_weights, scale=scale)
+    base = _nsd(base, margin)
     base += _psd(u["X"], margin) + _psd(u["P1_bar"], margin) + _psd(u["P2"], margin)
     base += [cp.bmat([[N, np.eye(n)], [np.eye(n), u["X"]]]) >> 0]
     base += _common(
@@ -295,10 +304,10 @@ def solve_theorem1_cost(
     sigma = math.nan
     for _ in range(iterations if tau0 > 0 else 0):
         sigma = best_sigma(u["X"].value, tau0 * u["P1_bar"].value)
-        cons = base + [history_bound(M1, u["X"], tau0 * u["P1_bar"], sigma) >> 0]
+        cons = [*base, history_bound(M1, u["X"], tau0 * u["P1_bar"], sigma) >> 0]
         problem = cp.Problem(cp.Minimize(objective + cp.trace(M1)), cons)
         _solve(problem, f"(G5)-(G7) at sigma = {sigma:g}", solver)
-    out = _result(u, {}, float(problem.value), sigma)
+    out = _result(u, {"scale": scale}, float(problem.value) / scale, sigma)
     out["P1"] = out["P"] @ out["P1_bar"] @ out["P"]
     return out
 
@@ -369,7 +378,7 @@ def solve_s11_cost(
     for _ in range(iterations):
         Tval = c_tau * _value(u["Q_bar"]) + c_h * u["R_bar"].value
         sigma = best_sigma(u["X"].value, Tval)
-        cons = base + [history_bound(M1, u["X"], T, sigma) >> 0]
+        cons = [*base, history_bound(M1, u["X"], T, sigma) >> 0]
         problem = cp.Problem(cp.Minimize(objective + cp.trace(M1)), cons)
         _solve(problem, f"(G11)-(G12) at sigma = {sigma:g}")
     out = _result(variables, {"Q_bar": _value(u["Q_bar"])}, float(problem.value), sigma)
@@ -400,11 +409,22 @@ def cost_bound(cert: dict, x0, e0=None, *, tau0: float) -> float:
     if e0 is not None:
         e0 = np.asarray(e0, dtype=float)
         value += e0 @ cert["P2"] @ e0
-    return float(value)
+    return float(value) / cert.get("scale", 1.0)
 
 
 def theorem1_cost_of_gains(
-    data, alpha, K, L, Qc, Rc, *, tau0: float, e_weight: float = 0.0, margin: float = 1e-7
+    data,
+    alpha,
+    K,
+    L,
+    Qc,
+    Rc,
+    *,
+    tau0: float,
+    e_weight: float = 0.0,
+    margin: float = 1e-7,
+    scale: float = 1.0,
+    solver: str = "CLARABEL",
 ) -> dict:
     r"""The certified cost of given gains under Theorem 1's bounds (26)-(28), at fixed alphas.
 
@@ -417,18 +437,18 @@ def theorem1_cost_of_gains(
     a1, a2, a3, a4 = alpha
     n, _, q, _, _ = data.sizes
     S = selectors(data, schur=False)
-    Sx, Se, St, Sw = S["x"], S["e"], S["x_tau"], S["w"]
+    # the rows of int xdot and the free weights of (17) are left out: by Finsler's lemma (G4)
+    # they change nothing, and the derivative does not involve int xdot
+    keep = np.vstack([S["x"], S["e"], S["x_tau"]])
+    Sx, Se, St = (S[k] @ keep.T for k in ("x", "e", "x_tau"))
     P = cp.Variable((n, n), symmetric=True)
     P1 = cp.Variable((n, n), symmetric=True)
     P2 = cp.Variable((q, q), symmetric=True)
-    Qs = [cp.Variable((n, n)) for _ in range(3)] + [cp.Variable((n, q))]
     A, Ad, B, W, V = data.A, data.Ad, data.B, data.W, data.V
     xdot = (A + B @ K) @ Sx + Ad @ St + B @ V @ Se
     Om = he(Sx.T @ P @ xdot) + Sx.T @ P1 @ Sx - (1 - data.tau_rate) * (St.T @ P1 @ St)
     Om = Om + he(Se.T @ P2 @ (W + L @ B @ V) @ Se)
-    Nrow = Sw - Sx + St
-    G = Qs[0] @ Sx + Qs[1] @ St + Qs[2] @ Sw + Qs[3] @ Se
-    Om = Om + he(Nrow.T @ G) + Sx.T @ (Qc + K.T @ Rc @ K) @ Sx
+    Om = Om + scale * (Sx.T @ (Qc + K.T @ Rc @ K) @ Sx)
     cols = []
     if data.has_uncertainty:
         D, E1, E2 = data.Dunc, data.E1, data.E2
@@ -441,13 +461,125 @@ def theorem1_cost_of_gains(
     cons = _nsd(Om, margin) + _psd(P, margin) + _psd(P1, margin) + _psd(P2, margin)
     objective = cp.trace(P) + tau0 * cp.trace(P1) + e_weight * cp.trace(P2)
     problem = cp.Problem(cp.Minimize(objective), cons)
-    _solve(problem, "cost of given gains")
+    _solve(problem, "cost of given gains", solver)
     return {
         "P": P.value,
         "P1": P1.value,
         "P2": P2.value,
-        "objective": float(problem.value),
+        "scale": scale,
+        "objective": float(problem.value) / scale,
         # in the synthesis' variables, so that cost_bound applies
         "X": np.linalg.inv(P.value),
         "P1_bar": np.linalg.inv(P.value) @ P1.value @ np.linalg.inv(P.value),
     }
+
+
+def best_over_scale(solve, lo: float = 1e-5, hi: float = 1e1, *, steps: int = 12) -> dict:
+    """The smallest ``objective`` of ``solve(scale)`` over a golden-section search in log10 s.
+
+    s is the scale of the stage cost (G5) against the functional: for fixed alphas it plays the
+    part of the H-infinity scale of (H5); infeasible scales count as +inf.
+    """
+    cache: dict[float, dict] = {}
+
+    def value(log_s: float) -> float:
+        try:
+            cache[log_s] = solve(10.0**log_s)
+            return cache[log_s]["objective"]
+        except RuntimeError:
+            return math.inf
+
+    a, b = math.log10(lo), math.log10(hi)
+    r = (math.sqrt(5) - 1) / 2
+    c, d = b - r * (b - a), a + r * (b - a)
+    fc, fd = value(c), value(d)
+    for _ in range(steps):
+        if fc <= fd:
+            b, d, fd = d, c, fc
+            c = b - r * (b - a)
+            fc = value(c)
+        else:
+            a, c, fc = c, d, fd
+            d = a + r * (b - a)
+            fd = value(d)
+    best = min(cache, key=lambda k: cache[k]["objective"])
+    return cache[best]
+
+
+def theorem1_cost_matrix_exact(data, alpha, u, Qc, Rc, *, scale: float = 1.0):
+    r"""(G13): the reduced (14) in the variables of Yu and Chu, :math:`U = P_1^{-1}` on the row
+    of :math:`x(t-\tau)`, bordered by the stage cost.
+
+    The congruence diag(X, I, U) (instead of diag(X, I, X)) of the derivative bound on
+    (x, e, x(t - tau)) gives :math:`A_dU`, :math:`-(1-\tau_D)U`, :math:`UE_2^T`, and the term
+    :math:`XP_1X = XU^{-1}X` of the x block becomes one Schur row :math:`[X;\ -U]`. It is
+    linear in (X, Y, U, P2, H) and, with :math:`[[M_1, I], [I, U]] \succeq 0`, makes the history
+    term of (G3) exactly linear.
+    """
+    a1, a2, a3, a4 = alpha
+    n, _m, q, p, r = data.sizes
+    unc = data.has_uncertainty
+    sizes = {"x": n, "e": q, "xt": n, "E1": r * unc, "D": p * unc, "E2": r * unc, "P1": n}
+    total = sum(sizes.values())
+    S, start = {}, 0
+    for key, size in sizes.items():
+        S[key] = np.eye(total)[start : start + size]
+        start += size
+    Sx, Se, St, S5, S6, S7, S8 = (S[k] for k in sizes)
+    A, Ad, B, W, V = data.A, data.Ad, data.B, data.W, data.V
+    X, Uv, P2, H, Y = u["X"], u["U"], u["P2"], u["H"], u["Y"]
+    M = he(Sx.T @ (A @ X + B @ Y) @ Sx) + he(Sx.T @ (Ad @ Uv) @ St) + he(Sx.T @ (B @ V) @ Se)
+    M = M - (1 - data.tau_rate) * (St.T @ Uv @ St) + he(Se.T @ (P2 @ W + H @ B @ V) @ Se)
+    M = M + he(Sx.T @ X @ S8) - S8.T @ Uv @ S8
+    if unc:
+        D, E1, E2 = data.Dunc, data.E1, data.E2
+        M = M + (a1 + a2) * (Sx.T @ (D @ D.T) @ Sx)
+        M = M + he(Sx.T @ (X @ E1.T) @ S5) + he(Se.T @ (H @ D) @ S6) + he(St.T @ (Uv @ E2.T) @ S7)
+        M = M - (S5.T @ S5) / (1 / a1 + 1 / a3) - (S6.T @ S6) / (a3 + a4)
+        M = M - (S7.T @ S7) / (1 / a2 + 1 / a4)
+    return _border(M, math.sqrt(scale) * cost_columns(Sx, X, Y, Qc, Rc))
+
+
+def solve_theorem1_cost_exact(
+    data,
+    alpha,
+    Qc,
+    Rc,
+    *,
+    tau0: float,
+    scale: float = 1.0,
+    e_weight: float = 0.0,
+    observer_decay: float = 0.0,
+    gain_bound: float | None = None,
+    margin: float = 1e-7,
+    bound: float = 1e4,
+    solver: str = "CLARABEL",
+) -> dict:
+    """Minimise (G7) exactly, trace(N) + tau0 trace(M1) (+ e_weight trace(P2)), over (G13).
+
+    Returns the unknowns with ``P1_bar = X U^-1 X`` (so that :func:`cost_bound` applies), P,
+    P1 = U^-1, K, L and ``objective`` (equal to the exact E[V(0)] up to the solver's accuracy).
+    """
+    n, m, q, _, _ = data.sizes
+    u = {
+        "X": cp.Variable((n, n), symmetric=True),
+        "U": cp.Variable((n, n), symmetric=True),
+        "P2": cp.Variable((q, q), symmetric=True),
+        "H": cp.Variable((q, n)),
+        "Y": cp.Variable((m, n)),
+    }
+    N, M1 = cp.Variable((n, n), symmetric=True), cp.Variable((n, n), symmetric=True)
+    cons = _nsd(theorem1_cost_matrix_exact(data, alpha, u, Qc, Rc, scale=scale), margin)
+    cons += _psd(u["X"], margin) + _psd(u["U"], margin) + _psd(u["P2"], margin)
+    eye = np.eye(n)
+    cons += [cp.bmat([[N, eye], [eye, u["X"]]]) >> 0, cp.bmat([[M1, eye], [eye, u["U"]]]) >> 0]
+    cons += _common(
+        data, u, observer_decay=observer_decay, gain_bound=gain_bound, bound=bound, margin=margin
+    )
+    objective = cp.trace(N) + tau0 * cp.trace(M1) + e_weight * cp.trace(u["P2"])
+    problem = cp.Problem(cp.Minimize(objective), cons)
+    _solve(problem, "(G13)", solver)
+    out = _result(u, {"scale": scale}, float(problem.value) / scale, math.nan)
+    out["P1"] = np.linalg.inv(out["U"])
+    out["P1_bar"] = out["X"] @ out["P1"] @ out["X"]
+    return out
