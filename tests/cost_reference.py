@@ -209,7 +209,7 @@ def _solve(problem: cp.Problem, what: str, solver: str = "CLARABEL") -> None:
 def _gain_bound(X, Y, kappa: float) -> list:
     r"""(G9): :math:`X \succeq cI`, :math:`\|Y\| \le \kappa c` with a free c > 0, so
     :math:`\|K\|_2 \le \|Y\|\,\|X^{-1}\| \le \kappa`. (S13) is c = 1, which forces
-    :math:`P \preceq I` and so contradicts :math:`P \succeq S` of lqr when S has an eigenvalue > 1."""
+    :math:`P \preceq I`, against :math:`P \succeq S` of lqr when S has an eigenvalue > 1."""
     n, m = X.shape[0], Y.shape[0]
     c = cp.Variable(nonneg=True)
     block = cp.bmat([[kappa * c * np.eye(m), Y], [Y.T, kappa * c * np.eye(n)]])
