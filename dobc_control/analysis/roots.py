@@ -51,6 +51,7 @@ import scipy.linalg as sla
 from numpy.typing import ArrayLike, NDArray
 
 from .._validation import as_square_matrix, integer_at_least, nonnegative_number, positive_number
+from ._root_bounds import NormRegion, ResolventRegion
 
 __all__ = [
     "delay_margin",
@@ -178,52 +179,6 @@ def _generator_matrix(A: NDArray, Ad: NDArray, tau: float, N: int) -> NDArray[np
     M[:n, :n] = A
     M[:n, -n:] += Ad
     return M
-
-
-@dataclass(frozen=True)
-class _RootRegion:
-    """Data for bounding the roots with real part >= c (see :meth:`radius`)."""
-
-    skew: float  # ||(A - A^T) / 2||
-    norm_ad: float  # ||Ad||
-    eig_a: NDArray[np.complex128]  # eigenvalues of A
-    kappa: float  # condition number of the eigenvector matrix of A (inf if defective)
-
-    @classmethod
-    def of(cls, A: NDArray, Ad: NDArray) -> _RootRegion:
-        lam, V = sla.eig(A)
-        with np.errstate(all="ignore"):
-            kappa = float(np.linalg.cond(V)) if np.all(np.isfinite(V)) else math.inf
-        if not math.isfinite(kappa) or kappa > 1e12:
-            kappa = math.inf
-        return cls(
-            skew=float(np.linalg.norm(0.5 * (A - A.T), 2)),
-            norm_ad=float(np.linalg.norm(Ad, 2)),
-            eig_a=lam,
-            kappa=kappa,
-        )
-
-    def radius(self, tau: float, c: float, abscissa: float) -> float:
-        """Radius of a disc around 0 containing every root with c <= Re s <= abscissa.
-
-        Such a root is an eigenvalue of A + z Ad with |z| = |e^{-s tau}| <= e^{-c tau}.
-        Two bounds follow and the smaller is used: from the numerical range,
-        s = v^H (A + z Ad) v with |v| = 1 gives |Im s| <= ||(A - A^T)/2|| +
-        e^{-c tau} ||Ad||; from the Bauer-Fike theorem, s lies within
-        rho = kappa(V) e^{-c tau} ||Ad|| of an eigenvalue of A, and only eigenvalues with
-        Re lambda + rho >= c matter (this keeps fast, well-damped modes of A, which have no
-        roots nearby, from inflating the radius).  The radius bounds how fast e^{s theta}
-        may vary on [-tau, 0], which is what the collocation has to resolve.
-        """
-        growth = math.exp(min(-c * tau, 700.0)) * self.norm_ad
-        real_bound = max(abs(c), abs(abscissa))
-        bound = math.hypot(real_bound, self.skew + growth)
-        if math.isfinite(self.kappa):
-            rho = self.kappa * growth
-            near = self.eig_a[self.eig_a.real + rho >= c]
-            bf = float(np.max(np.abs(near))) + rho if near.size else 0.0
-            bound = min(bound, max(bf, real_bound))
-        return bound
 
 
 def _n_cheb_needed(radius: float, tau: float) -> int:
@@ -378,18 +333,31 @@ def rightmost_roots(
     k = integer_at_least(k, "k", 1)
     if n_cheb is not None:
         n_cheb = integer_at_least(n_cheb, "n_cheb", 2)
-    n = A.shape[0]
-
     if tau == 0.0:
         return _sort_roots(_conjugate_clean(sla.eigvals(A + Ad)))[:k]
     if _delay_free(A, Ad):
         # det Delta(s) = det(s I - A): the delayed term never matters (e.g. Ad = 0).
         return _sort_roots(_conjugate_clean(sla.eigvals(A)))[:k]
+    return _rightmost(A, Ad, tau, k, n_cheb, ResolventRegion.of(A, Ad, tau))
 
+
+def _rightmost(
+    A: NDArray,
+    Ad: NDArray,
+    tau: float,
+    k: int,
+    n_cheb: int | None,
+    region: ResolventRegion | NormRegion,
+) -> NDArray[np.complex128]:
+    """The adaptive loop of :func:`rightmost_roots`, for validated input and tau > 0.
+
+    ``region`` gives the radius of the disc holding every root right of a line; the
+    benchmark passes :class:`NormRegion` to measure the earlier rule against the current one.
+    """
+    n = A.shape[0]
     # Start from the resolution that the region of roots with Re s >= 0 needs.
     abscissa0 = float(np.max(sla.eigvals(A + Ad).real))
-    region = _RootRegion.of(A, Ad)
-    N = n_cheb or max(12, _n_cheb_needed(region.radius(tau, 0.0, abscissa0), tau))
+    N = n_cheb or max(12, _n_cheb_needed(region.radius(0.0, abscissa0), tau))
     n_limit = min(_MAX_CHEB, max(2, _MAX_DISCRETE_SIZE // n - 1))
     m = k + n + 4  # candidates in the closed upper half-plane
     while True:
@@ -402,7 +370,7 @@ def rightmost_roots(
             # Every root right of the k-th one lies in a disc that N has to resolve.
             c = float(expanded[k - 1].real)
             abscissa = float(expanded[0].real)
-            need = _n_cheb_needed(region.radius(tau, c, abscissa), tau)
+            need = _n_cheb_needed(region.radius(c, abscissa), tau)
         else:
             # Too few roots resolved yet: they are further out than N resolves.
             need = math.ceil(1.5 * N_used)
@@ -421,7 +389,7 @@ def rightmost_roots(
                 f"Chebyshev intervals, more than the limit {n_limit}; roots further right "
                 "than those returned may be missing",
                 RuntimeWarning,
-                stacklevel=2,
+                stacklevel=3,
             )
             return expanded[:k]
         N = max(need, math.ceil(1.5 * N_used))
