@@ -561,3 +561,129 @@ def test_bad_n_cheb_and_tau_max():
         stable_delay_intervals(A_BENCH, AD_BENCH, math.inf)
     with pytest.raises(ValueError, match="tau_max"):
         delay_margin(A_BENCH, AD_BENCH, tau_max=-1.0)
+
+
+# ----------------------------------------------------------------------------------------
+# A high-gain loop against a second discretisation written here
+# ----------------------------------------------------------------------------------------
+
+# Four lags in series with a delayed recycle, closed by a high-gain state feedback of the
+# kind Theorem 1 certifies (||K|| ~ 1400, closed-loop poles at about -25, -6.3, -0.41 +- 0.11j).
+# The norm bound ||Ad|| e^{-c tau} on the roots right of the sixth made the collocation hit its
+# size limit here (with a "roots may be missing" warning) at tau = 2 to 4.
+A_LAGS = np.array(
+    [[-0.5, 0.0, 0.0, 0.0], [0.4, -0.3, 0.0, 0.0], [0.0, 0.3, -0.25, 0.0], [0.0, 0.0, 0.2, -0.2]]
+)
+B_LAGS = np.array([[0.5], [0.0], [0.0], [0.0]])
+K_LAGS = np.array([[-62.747, -814.452, -958.740, -700.754]])
+AD_LAGS = np.zeros((4, 4))
+AD_LAGS[0, 3], AD_LAGS[1, 1] = -0.1, -0.05
+
+
+def newton_det(A, Ad, tau, s, iters=60) -> complex | None:
+    """Newton's method on det Delta(s), with (log det Delta)' = tr(Delta^-1 Delta')."""
+    eye = np.eye(A.shape[0])
+    for _ in range(iters):
+        e = np.exp(-s * tau)
+        D = s * eye - A - e * Ad
+        try:
+            step = 1.0 / np.trace(np.linalg.solve(D, eye + tau * e * Ad))
+        except np.linalg.LinAlgError:
+            return s
+        s -= step
+        if abs(step) <= 1e-15 * (1.0 + abs(s)):
+            break
+    return s if relative_residual(A, Ad, tau, s) < 1e-13 else None
+
+
+def trapezoidal_roots(A, Ad, tau, h=0.04) -> np.ndarray:
+    """Roots from the trapezoidal rule on the grid t_j = j h with tau = m h, then Newton.
+
+    x_{j+1} = x_j + h/2 (A (x_{j+1} + x_j) + Ad (x_{j+1-m} + x_{j-m})) is a linear recursion
+    on (x_j, ..., x_{j-m}); an eigenvalue mu of its companion matrix gives s = log(mu) / h,
+    exact in e^{-s tau} = mu^{-m} and second-order accurate in s, which Newton then polishes.
+    Only |s| h < 0.4 is kept, where the rule resolves e^{s t}.
+    """
+    n = A.shape[0]
+    m = round(tau / h)
+    h = tau / m
+    eye = np.eye(n)
+    left = np.linalg.inv(eye - 0.5 * h * A)
+    T = np.zeros((n * (m + 1), n * (m + 1)))
+    T[:n, :n] = left @ (eye + 0.5 * h * A)
+    T[:n, n * (m - 1) : n * m] += 0.5 * h * left @ Ad
+    T[:n, n * m :] += 0.5 * h * left @ Ad
+    T[n:, :-n] = np.eye(n * m)
+    mu = np.linalg.eigvals(T)
+    mu = mu[np.abs(mu) > 1e-300]
+    s0 = np.log(mu) / h
+    found: list[complex] = []
+    for s in s0[np.abs(s0) * h < 0.4]:
+        s = newton_det(A, Ad, tau, complex(s))
+        if s is not None and not any(abs(s - f) < 1e-8 * (1 + abs(f)) for f in found):
+            found.append(s)
+    r = np.array(found)
+    r = np.where(np.abs(r.imag) < 1e-12 * (1 + np.abs(r)), r.real + 0j, r)
+    return sort_roots(r)
+
+
+def zeros_in_box(A, Ad, tau, re_lo, re_hi, im_hi) -> int:
+    """Zeros of det Delta in (re_lo, re_hi) x (-im_hi, im_hi) by the argument principle.
+
+    The phase of det Delta is followed along the boundary, bisecting every step where it
+    turns by more than 0.3 rad, so that the winding number is counted without aliasing.
+    """
+    corners = np.array(
+        [re_lo - 1j * im_hi, re_hi - 1j * im_hi, re_hi + 1j * im_hi, re_lo + 1j * im_hi]
+    )
+
+    def point(t: np.ndarray) -> np.ndarray:  # t in [0, 4]: the edges in turn, counterclockwise
+        i = np.minimum(t.astype(int), 3)
+        return corners[i] + (corners[(i + 1) % 4] - corners[i]) * (t - i)
+
+    # Start finer than e^{-s tau} turns (tau rad per unit of Im s), so no turn is aliased.
+    per_edge = max(1000, math.ceil(10 * tau * 2 * im_hi), math.ceil(10 * tau * (re_hi - re_lo)))
+    t = np.linspace(0.0, 4.0, 4 * per_edge + 1)
+    f = char_det(A, Ad, tau, point(t))
+    for _ in range(60):
+        turn = np.angle(f[1:] / f[:-1])
+        wide = np.flatnonzero(np.abs(turn) > 0.3)
+        if wide.size == 0:
+            return round(turn.sum() / (2 * math.pi))
+        mid = 0.5 * (t[wide] + t[wide + 1])
+        t = np.insert(t, wide + 1, mid)
+        f = np.insert(f, wide + 1, char_det(A, Ad, tau, point(mid)))
+    raise AssertionError("a zero lies on the contour")
+
+
+LOOPS = {
+    "lags-high-gain": (A_LAGS + B_LAGS @ K_LAGS, AD_LAGS),
+    "benchmark": (A_BENCH, AD_BENCH),
+    "random-4": random_system(5, 4),
+}
+
+
+@pytest.mark.parametrize(
+    ("loop", "tau"),
+    [(loop, tau) for loop in LOOPS for tau in (2.0, 3.0, 4.0)] + [("benchmark", 1.0)],
+)
+def test_roots_match_trapezoidal_discretisation_and_none_is_missed(loop, tau):
+    A, Ad = LOOPS[loop]
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # no "roots may be missing"
+        roots = rightmost_roots(A, Ad, tau, k=6)
+    ref = trapezoidal_roots(A, Ad, tau)
+    assert ref.size > 7
+    np.testing.assert_allclose(roots, ref[:6], rtol=1e-12, atol=1e-12)
+    if loop == "benchmark" and tau == 1.0:  # the values of NOTES-paper.md
+        np.testing.assert_allclose(
+            roots[:2], [-0.577745 + 1.752634j, -0.577745 - 1.752634j], atol=1e-6
+        )
+    # No root right of the sixth is missing, counted in a box that holds every root right of
+    # its left edge (|s| <= ||A|| + ||Ad|| e^{-Re s tau} at a root).
+    gap = np.flatnonzero(np.diff(ref.real) < -1e-6)
+    edge = ref[gap[gap >= 5][0]].real if np.any(gap >= 5) else ref[-1].real
+    left = 0.5 * (edge + ref[ref.real < edge - 1e-6][0].real)
+    height = np.linalg.norm(A, 2) + np.linalg.norm(Ad, 2) * math.exp(-left * tau) + 1.0
+    right = np.max(ref.real) + 1.0 + np.linalg.norm(A, 2) + np.linalg.norm(Ad, 2)
+    assert zeros_in_box(A, Ad, tau, left, right, height) == np.count_nonzero(ref.real > left)
