@@ -37,28 +37,40 @@ from numpy.typing import NDArray
 # g must stay below 1 / _SAFETY at the sampled boundary points.
 _SAFETY = 2.0
 # Geometric spacing of the samples on the line Re s = c, and of the candidate arc radii.
-_LINE_RATIO = 1.02
+_LINE_RATIO = 1.03
 _ARC_RATIO = 1.15
-_ARC_POINTS = 96
+_ARC_POINTS = 64
+# Squarings in the Gelfand bound ||M^(2^j)||^(2^-j) of the spectral radius.
+_SQUARINGS = 3
 
 
 def _spectral_radii(A: NDArray, Ad: NDArray, s: NDArray[np.complex128]) -> NDArray[np.float64]:
-    """rho((s_i I - A)^{-1} Ad) for every sample s_i; inf where s_i I - A is singular."""
+    """Upper bounds of rho((s_i I - A)^{-1} Ad) for every sample s_i; inf where singular.
+
+    Gelfand's ||M^8||_F^(1/8) >= rho(M): three batched squarings instead of an eigenvalue
+    problem per sample, and still close to rho when the delayed term reaches the resolvent
+    through several states (where ||M|| alone would be far above rho).
+    """
     n = A.shape[0]
     M = s[:, None, None] * np.eye(n) - A
-    try:
-        R = np.linalg.solve(M, np.broadcast_to(Ad, M.shape))
-    except np.linalg.LinAlgError:
-        out = np.empty(s.size)
-        for i, Mi in enumerate(M):
-            try:
-                out[i] = np.max(np.abs(np.linalg.eigvals(np.linalg.solve(Mi, Ad))))
-            except np.linalg.LinAlgError:
-                out[i] = math.inf
-        return out
     with np.errstate(all="ignore"):
-        rad = np.max(np.abs(np.linalg.eigvals(R)), axis=1)
+        try:
+            R = np.linalg.solve(M, np.broadcast_to(Ad, M.shape))
+        except np.linalg.LinAlgError:
+            R = np.stack([_solve_or_inf(Mi, Ad) for Mi in M])
+        size = np.linalg.norm(R, axis=(1, 2))
+        P = R / np.where(size > 0.0, size, 1.0)[:, None, None]
+        for _ in range(_SQUARINGS):
+            P = P @ P
+        rad = size * np.linalg.norm(P, axis=(1, 2)) ** (1.0 / 2**_SQUARINGS)
     return np.where(np.isfinite(rad), rad, math.inf)
+
+
+def _solve_or_inf(M: NDArray, Ad: NDArray) -> NDArray:
+    try:
+        return np.linalg.solve(M, Ad)
+    except np.linalg.LinAlgError:
+        return np.full(Ad.shape, math.inf, dtype=complex)
 
 
 @dataclass(frozen=True)
@@ -94,9 +106,9 @@ class ResolventRegion:
         scale = 1.0 + self.norm_a
         # The line Re s = c (upper half: the system is real), geometric in Im s, plus the
         # imaginary parts of A's eigenvalues where the resolvent peaks.
-        n_line = math.ceil(math.log(r_tail / (1e-6 * scale)) / math.log(_LINE_RATIO)) + 1
+        n_line = math.ceil(math.log(r_tail / (1e-4 * scale)) / math.log(_LINE_RATIO)) + 1
         omega = np.concatenate(
-            [[0.0], np.geomspace(1e-6 * scale, r_tail, n_line), np.abs(self.eig_a.imag)]
+            [[0.0], np.geomspace(1e-4 * scale, r_tail, n_line), np.abs(self.eig_a.imag)]
         )
         omega.sort()
         g_line = _spectral_radii(self.A, self.Ad, c + 1j * omega) * math.exp(-c * tau)
@@ -116,8 +128,8 @@ class ResolventRegion:
             return r_tail
         n_arc = math.ceil(math.log(r_tail / omega_min) / math.log(_ARC_RATIO)) + 1
         radii = np.geomspace(omega_min, r_tail, n_arc)
-        for lo in range(0, radii.size, 16):
-            chunk = radii[lo : lo + 16]
+        for lo in range(0, radii.size, 4):
+            chunk = radii[lo : lo + 4]
             # The arc |s| = Omega, Re s >= c, upper half, from the positive real axis on.
             phi_max = np.where(chunk <= -c, math.pi, np.arccos(np.clip(c / chunk, -1.0, 1.0)))
             frac = np.linspace(0.0, 1.0, _ARC_POINTS)
