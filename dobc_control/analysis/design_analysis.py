@@ -117,7 +117,25 @@ def analyse_design(
     if robustness:
         if design.alpha is None:
             raise ValueError("robustness margins need a design from dobc_design (with alpha)")
-        if plant.Dunc.size:  # without an uncertainty structure there is nothing to scale
-            analysis.uncertainty_margin = uncertainty_margin(plant, exo, alpha=design.alpha)
-        analysis.delay_rate_margin = delay_rate_margin(plant, exo, alpha=design.alpha)
+        # Each margin is a bisection of some 15 LMI solves (seconds): show them on a terminal.
+        bar = _progress_bar(2 if plant.Dunc.size else 1)
+        try:
+            if plant.Dunc.size:  # without an uncertainty structure there is nothing to scale
+                analysis.uncertainty_margin = uncertainty_margin(plant, exo, alpha=design.alpha)
+                if bar is not None:
+                    bar.update(1)
+            analysis.delay_rate_margin = delay_rate_margin(plant, exo, alpha=design.alpha)
+        finally:
+            if bar is not None:
+                bar.close()
     return analysis
+
+
+def _progress_bar(total: int) -> Any:
+    """A tqdm bar over the margins of (14) when tqdm is installed; it stays off off a terminal
+    (``disable=None``)."""
+    try:
+        from tqdm.auto import tqdm
+    except ImportError:
+        return None
+    return tqdm(total=total, desc="margins of (14)", unit="margin", leave=False, disable=None)
