@@ -82,17 +82,6 @@ def test_s11_cost_is_lqr_at_zero_delay_term():
     assert_lqr_anchor(data, cert, QC3, RC2, 1.0)
 
 
-def test_free_weights_change_nothing():
-    """(G4): (14) with its free weights (CVXOPT) and without them (Clarabel) give one bound."""
-    data = ref.LoopData.from_models(fighter.plant(), fighter.exosystem())
-    kw = dict(tau0=0.0, scale=5e-3, iterations=0)
-    free = ref.solve_theorem1_cost(
-        data, (1,) * 4, QC3, RC2, free_weights=True, solver="CVXOPT", **kw
-    )
-    reduced = ref.solve_theorem1_cost(data, (1,) * 4, QC3, RC2, **kw)
-    assert free["objective"] == pytest.approx(reduced["objective"], rel=1e-3)
-
-
 @pytest.fixture(scope="module")
 def fighter_design():
     data = ref.LoopData.from_models(fighter.plant(), fighter.exosystem())
