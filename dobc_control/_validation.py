@@ -170,6 +170,13 @@ def as_vector(value: ArrayLike, name: str, size: int) -> NDArray:
     return _finite(array, name)
 
 
+def checked_flag(value: Any, name: str) -> bool:
+    """`value` as a bool: True or False (or numpy's), never a truthy string or number."""
+    if not isinstance(value, bool | np.bool_):
+        raise TypeError(f"{name} must be True or False; got {value!r}")
+    return bool(value)
+
+
 def finite_number(value: Any, name: str) -> float:
     """`value` as a finite float: a real number or a 0-d real array (no string, no bool)."""
     is_scalar_array = isinstance(value, np.ndarray) and value.ndim == 0

@@ -27,7 +27,7 @@ import control as ct
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ._validation import as_matrix, finite_number, positive_number, require_model
+from ._validation import as_matrix, checked_flag, finite_number, positive_number, require_model
 from .exceptions import InfeasibleLMIError, ModelTypeError, SlowObserverWarning, warn_user
 from .lmi.certificate import CertificateReport, check_certificate
 from .lmi.data import Theorem1Data, check_alpha
@@ -738,6 +738,7 @@ class _Synthesis:
         gain_bound: Any,
         unknown_rate: bool,
     ) -> _Synthesis:
+        unknown_rate = checked_flag(unknown_rate, "unknown_rate")
         if method not in METHODS:
             raise ValueError(
                 f"method must be one of {', '.join(map(repr, METHODS))}; got {method!r}"

@@ -10,10 +10,20 @@ checks the realised values between consecutive times of a run:
     \|F(t)\|_2 \le 1 \;(4), \qquad 0 \le \tau(t) \le \tau_M, \qquad
     \frac{\tau(t_{k+1}) - \tau(t_k)}{t_{k+1} - t_k} \le \tau_D \;(2),
 
-each within a tolerance. By the mean value theorem the difference quotient never exceeds the
-largest rate on the interval, so a profile that meets (2) is never reported. Its
+each within a tolerance. Given a design, the delay is also checked against what its certificate
+covers (``design.tau_max``, ``design.tau_rate``; a ``tau_rate`` of None covers any rate), and a
+bound of the design tighter than the plant's is the one reported. By the mean value theorem
+the difference quotient never exceeds the largest rate on the interval, so a profile that meets
+(2) is never reported. Its
 :meth:`~RealisationChecker.on_step` takes consecutive times, one pair (a stepper's hook after
 each accepted step) or arrays of pairs (a whole grid at once, vectorised).
+
+**The policy.** A realised tau(t) or F(t) outside these bounds is reported, never silently
+refused: a :class:`RealisationWarning` by default, a :class:`RealisationError` (a ValueError)
+with ``strict=True``. The plant's constructor follows it on its sample of [0, 20] (with a
+warning: it has no ``strict``), and :func:`~dobc_control.simulate` over the whole run, which
+then still simulates a delay longer than the plant's ``tau_max``. Only a negative delay (an
+advance, which no simulation can realise) is always an error.
 """
 
 from __future__ import annotations
@@ -21,11 +31,12 @@ from __future__ import annotations
 import warnings
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ._validation import require_model
+from ._validation import checked_flag, require_model
 from .exceptions import warn_user
 from .profiles import profile_at
 from .systems import UncertainDelaySystem
@@ -74,6 +85,9 @@ class RealisationChecker:
     strict : bool
         Raise :class:`RealisationError` at the first violation; otherwise issue one
         :class:`RealisationWarning` for the first violation of each bound.
+    design : ControllerObserver, optional
+        A design whose certified ``tau_max`` and ``tau_rate`` the delay must also meet (its
+        certificate covers nothing beyond them). Gains given by hand carry None: no extra check.
     tol : float
         Slack allowed on each bound, relative to ``max(1, bound)``.
     batch : int
@@ -97,20 +111,35 @@ class RealisationChecker:
         plant: UncertainDelaySystem,
         *,
         strict: bool = False,
+        design: Any = None,
         tol: float = 1e-6,
         batch: int = 64,
     ) -> None:
         require_model(plant, UncertainDelaySystem, "plant")
+        strict = checked_flag(strict, "strict")
         if not (np.isfinite(tol) and tol >= 0):
             raise ValueError(f"tol must be a finite number >= 0; got {tol!r}")
         if isinstance(batch, bool) or not isinstance(batch, int) or batch < 1:
             raise ValueError(f"batch must be a positive integer; got {batch!r}")
         self.plant = plant
-        self.strict = bool(strict)
+        self.strict = strict
         self.tol = float(tol)
         self.batch = batch
         self._violations: dict[str, RealisationViolation] = {}
         self._delay_varies = callable(plant.tau)
+        self._tau_bound, self._tau_source = _binding(
+            plant.tau_max, getattr(design, "tau_max", None), "tau_max"
+        )
+        certified_rate = getattr(design, "tau_rate", None)
+        if design is not None and getattr(design, "method", None) and certified_rate is None:
+            certified_rate = np.inf  # the delay-dependent method with unknown_rate: any rate
+        self._rate_bound, self._rate_source = _binding(plant.tau_rate, certified_rate, "tau_rate")
+        self._certified = {
+            "tau range": getattr(design, "tau_max", None),
+            "tau rate": certified_rate,
+        }
+        self.tau_peak = -np.inf if self._delay_varies else float(plant.tau)
+        """The largest delay seen so far (the constant delay, for a constant one)."""
         self._started = False
         self._pending: list[tuple[float, float]] = []
 
@@ -138,7 +167,8 @@ class RealisationChecker:
     @property
     def needed(self) -> bool:
         """Whether there is anything to check (a callable delay or an uncertainty)."""
-        return self._delay_varies or self.plant.F is not None
+        constant_outside = not self._delay_varies and self.plant.tau > self._tau_bound
+        return self._delay_varies or self.plant.F is not None or constant_outside
 
     def on_step(self, t_old: ArrayLike, t_new: ArrayLike) -> None:
         """Check the interval(s) [t_old, t_new]: F and tau at t_new, the delay's rate across.
@@ -175,7 +205,9 @@ class RealisationChecker:
         self._started = True
         if plant.F is not None:
             self._check_norms(ends, profile_at(plant.F, ends))
-        if self._delay_varies:
+        if not self._delay_varies:
+            self._check_range(ends[:1], np.array([float(plant.tau)]))
+        else:
             tau_ends = _delay_at(plant.tau, ends)
             tau_old = _delay_at(plant.tau, old)
             self._check_range(ends, tau_ends)
@@ -199,21 +231,31 @@ class RealisationChecker:
             )
 
     def _check_range(self, times: NDArray, tau: NDArray) -> None:
-        tau_max = self.plant.tau_max
-        slack = self.tol * max(1.0, tau_max)
-        k = _first(~((tau >= -slack) & (tau <= tau_max + slack)))
+        tau_max = self._tau_bound
+        slack = self.tol * max(1.0, tau_max) if np.isfinite(tau_max) else 0.0
+        if tau.size:
+            self.tau_peak = max(self.tau_peak, float(np.max(tau)))
+        negative = _first(~(tau >= -self.tol))
+        if negative is not None:  # an advance: no simulation can realise it, strict or not
+            raise RealisationError(
+                f"tau(t) must be >= 0 (a delay; 2): at t = {times[negative]:.6g} it is "
+                f"{tau[negative]:.6g}"
+            )
+        k = _first(~(tau <= tau_max + slack))
         if k is not None:
             self._report(
                 "tau range",
                 times[k],
                 tau[k],
-                f"tau(t) leaves [0, tau_max] = [0, {tau_max:g}] (2): at t = {times[k]:.6g} it is "
-                f"{tau[k]:.6g}",
+                f"tau(t) leaves [0, tau_max] = [0, {tau_max:g}] ({self._tau_source}; 2): at "
+                f"t = {times[k]:.6g} it is {tau[k]:.6g}",
             )
 
     def _check_rate(self, old: NDArray, new: NDArray, tau_old: NDArray, tau_new: NDArray) -> None:
         step = new - old
-        tau_rate = self.plant.tau_rate
+        tau_rate = self._rate_bound
+        if not np.isfinite(tau_rate):
+            return
         # On the difference, not the quotient: over a very short interval the rounding of the
         # two values (a few ulps of tau) would dominate the quotient.
         excess = (tau_new - tau_old) - tau_rate * step
@@ -225,18 +267,30 @@ class RealisationChecker:
                 "tau rate",
                 new[k],
                 rate[k],
-                f"the rate of tau(t) exceeds tau_rate = {tau_rate:g} (2): between t = "
+                f"the rate of tau(t) exceeds tau_rate = {tau_rate:g} ({self._rate_source}; 2): "
+                f"between t = "
                 f"{old[k]:.6g} and t = {new[k]:.6g} it is {rate[k]:.6g}",
             )
 
     def _report(self, bound: str, t: float, value: float, message: str) -> None:
         if bound in self._violations:
             return
-        text = f"{message}; the design's certificate does not cover this run"
+        certified = self._certified.get(bound)
+        if certified is not None and value <= certified:
+            text = f"{message}; the design's certificate (up to {certified:g}) still covers it"
+        else:
+            text = f"{message}; the design's certificate does not cover this run"
         self._violations[bound] = RealisationViolation(bound, float(t), float(value), text)
         if self.strict:
             raise RealisationError(text)
         warn_user(text, RealisationWarning)
+
+
+def _binding(plant_bound: float, certified: float | None, name: str) -> tuple[float, str]:
+    """The tighter of the plant's bound and the design's certified one, and whose it is."""
+    if certified is not None and float(certified) < plant_bound:
+        return float(certified), f"the design's certified {name}"
+    return float(plant_bound), f"the plant's {name}"
 
 
 def _first(bad: NDArray) -> int | None:

@@ -439,10 +439,13 @@ def simulate(
         Tolerances of the DDE stepper.
     strict : bool
         How a realised tau(t) or F(t) outside the bounds (2), (4) is reported: a
-        :class:`~dobc_control.RealisationWarning` by default, a
-        :class:`~dobc_control.RealisationError` when True. Both profiles are
-        checked over all of [0, T] on a grid no coarser than the output grid nor 0.05 s
-        (:class:`~dobc_control.RealisationChecker`).
+        :class:`~dobc_control.RealisationWarning` by default (and the run goes on, a delay
+        beyond ``plant.tau_max`` included), a :class:`~dobc_control.RealisationError` when
+        True. The bounds are the plant's and, tighter where they are, the design's certified
+        ``design.tau_max`` and ``design.tau_rate`` (a delay-dependent design covers only its
+        h). Both profiles are checked over all of [0, T] on a grid no coarser than the output
+        grid nor 0.05 s (:class:`~dobc_control.RealisationChecker`). A negative delay is
+        always a :class:`~dobc_control.RealisationError`.
     method : {"auto", "TSIT5", "RK45", "RK23", "RADAU"}
         The stepper's method (see :func:`~dobc_control.dde.solve_dde`). ``"auto"`` (default)
         takes the implicit Radau IIA for stiff loops (high-gain designs whose fastest
@@ -491,7 +494,7 @@ def simulate(
         channel = design.performance if performance is None else performance.for_models(plant, exo)
         w_input = PerformanceInput.checked(w, channel)
         loop, input_signal = _with_input_w(loop, d_signal, w_input)
-    checker = RealisationChecker(plant, strict=strict)
+    checker = RealisationChecker(plant, strict=strict, design=design)
     if checker.needed:
         check_span(checker, T, _realisation_spacing(T, t_eval), t_eval)
     sol = solve_dde(
@@ -503,9 +506,18 @@ def simulate(
         rtol=rtol,
         atol=atol,
         t_eval=t_eval,
-        **({"tau_max": plant.tau_max} if callable(plant.tau) else {}),
+        **({"tau_max": _history_span(plant, checker)} if callable(plant.tau) else {}),
     )
     return _response(loop, sol, d_signal, plant, design, w_input)
+
+
+def _history_span(plant: UncertainDelaySystem, checker: RealisationChecker) -> float:
+    """The span of history the stepper keeps: the plant's tau_max, or more when the realised
+    delay (warned about, not refused: ``strict=False``) goes beyond it. The margin covers the
+    delay's growth between the checker's sample times (at most 0.05 s apart)."""
+    if checker.tau_peak <= plant.tau_max:
+        return plant.tau_max
+    return 1.1 * checker.tau_peak + 0.05
 
 
 def _checked_horizon(T: Any) -> float:

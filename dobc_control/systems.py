@@ -130,10 +130,15 @@ class UncertainDelaySystem(PicklableStateSpace):
         Upper bound :math:`\tau_D` on the delay's rate, :math:`0 \le \tau_D < 1` (2).
     tau : float or callable, optional
         The true delay used in simulation: a constant or a function ``tau(t)``. Default: the
-        constant ``tau_max``. A callable is checked on a sample of [0, 20] against (2).
+        constant ``tau_max``. A callable is checked on a sample of [0, 20] against (2). A delay
+        outside [0, tau_max] or faster than tau_rate is accepted with a
+        :class:`~dobc_control.RealisationWarning` (the policy of
+        :mod:`~dobc_control.realisation`: :func:`~dobc_control.simulate` raises for it with
+        ``strict=True``); a negative delay is a ValueError.
     F : callable, optional
         The uncertainty realisation ``F(t)``, shape (p, r), used in simulation; default zero. It
-        is checked on a sample of [0, 20] against (4), :math:`\|F(t)\|_2 \le 1`.
+        is checked on a sample of [0, 20] against (4), :math:`\|F(t)\|_2 \le 1`, by the same
+        policy (a warning).
     name, inputs, outputs, states : optional
         As for :class:`control.StateSpace`; `outputs` default to the state names. The input
         names (default ``u[j]``) name the control everywhere: the controller's outputs, the
@@ -547,8 +552,10 @@ def _checked_delay(
         return tau_max
     if not callable(tau):
         value = finite_number(tau, "tau")
-        if not 0 <= value <= tau_max + _TOL:
-            raise ValueError(f"tau must lie in [0, tau_max] = [0, {tau_max:g}]; got {value:g}")
+        if value < 0:
+            raise ValueError(f"tau must be >= 0 (a delay; 2); got {value:g}")
+        if value > tau_max + _TOL:
+            _realisation_warning(f"tau = {value:g} lies outside [0, tau_max] = [0, {tau_max:g}]")
         return value
     times = _sample_times()
     try:
@@ -559,18 +566,34 @@ def _checked_delay(
         ) from exc
     if not np.all(np.isfinite(values)):
         raise ValueError("tau(t) must be finite on [0, 20]")
-    if values.min() < -_TOL or values.max() > tau_max + _TOL:
+    if values.min() < -_TOL:
         raise ValueError(
-            f"tau(t) must lie in [0, tau_max] = [0, {tau_max:g}] (2); on [0, 20] it ranges over "
+            f"tau(t) must be >= 0 (a delay; 2); on [0, 20] it reaches {values.min():.6g}"
+        )
+    if values.max() > tau_max + _TOL:
+        _realisation_warning(
+            f"tau(t) leaves [0, tau_max] = [0, {tau_max:g}] (2): on [0, 20] it ranges over "
             f"[{values.min():.6g}, {values.max():.6g}]"
         )
     rate = np.diff(values) / np.diff(times)
     if rate.max() > tau_rate + 1e-3 * max(1.0, tau_rate):
-        raise ValueError(
-            f"the rate of tau(t) must not exceed tau_rate = {tau_rate:g} (2); on [0, 20] it "
-            f"reaches {rate.max():.6g}"
+        _realisation_warning(
+            f"the rate of tau(t) exceeds tau_rate = {tau_rate:g} (2): on [0, 20] it reaches "
+            f"{rate.max():.6g}"
         )
     return tau
+
+
+def _realisation_warning(message: str) -> None:
+    """The policy for a realised tau or F outside (2), (4): a warning here, where no `strict`
+    is given; :func:`~dobc_control.simulate` raises instead with ``strict=True``."""
+    from .realisation import RealisationWarning  # realisation imports this module
+
+    warn_user(
+        f"{message}; a design for these bounds is not certified for this realisation "
+        "(simulate(..., strict=True) refuses it)",
+        RealisationWarning,
+    )
 
 
 def _checked_uncertainty(
@@ -597,9 +620,9 @@ def _checked_uncertainty(
     norms = np.linalg.norm(values, ord=2, axis=(1, 2))
     if norms.max() > 1 + 1e-9:
         worst = times[np.argmax(norms)]
-        raise ValueError(
-            f"F(t) must satisfy F(t)' F(t) <= I (4), i.e. spectral norm <= 1; at t = {worst:g} "
-            f"its norm is {norms.max():.6g}"
+        _realisation_warning(
+            f"F(t) leaves F(t)' F(t) <= I (4), i.e. spectral norm <= 1: at t = {worst:g} its "
+            f"norm is {norms.max():.6g}"
         )
     return F
 

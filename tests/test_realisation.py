@@ -226,3 +226,87 @@ def test_first_call_checks_its_start_too(models):
     checker.violations.clear()
     checker.on_step(30.0, 30.1)  # ... and not again as the next one's start
     assert checker.violations == {}
+
+
+# The policy for a realised delay outside the bounds (issue 18, items 2 and 3): a warning by
+# default, an error with strict=True, in the constructor and over the whole run alike.
+
+
+def _scalar_models(**plant_kw):
+    plant = dc.UncertainDelaySystem([[-2.0]], [[1.0]], Ad=[[0.5]], **plant_kw)
+    return plant, dc.ExosystemDisturbance.constant(1)
+
+
+def _scalar_design(plant, exo, **metadata):
+    # u = -x: the delay-free loop -3 x and, at any constant delay, |Ad| = 0.5 < 3 (stable).
+    return dc.ControllerObserver.from_gains(plant, exo, [[-1.0]], [[1.0]], **metadata)
+
+
+def test_strict_false_runs_a_delay_beyond_the_plant_bound_after_t_20():
+    """The delay leaves tau_max = 1 at t = 25 (after the constructor's sample): the run warns
+    and goes on; before, the stepper refused it with 'tau exceeds tau_max' in spite of
+    strict=False."""
+    plant, exo = _scalar_models(
+        tau_max=1.0, tau_rate=0.5, tau=lambda t: 0.5 + 0.1 * max(t - 20.0, 0.0)
+    )
+    design = _scalar_design(plant, exo)
+    with pytest.warns(dc.RealisationWarning, match=r"at t = 25\.0\d* it is 1\.0"):
+        resp = dc.simulate(plant, exo, design, 30.0, x0=[1.0], xi0=[0.0])
+    assert resp.success and resp.time[-1] == 30.0
+    # The loop x' = -3 x + 0.5 x(t - tau) decays at any delay (|0.5| < 3): it did run.
+    assert abs(resp.outputs[0, -1]) < 1e-6
+    with pytest.raises(dc.RealisationError, match=r"tau\(t\) leaves \[0, tau_max\] = \[0, 1\]"):
+        dc.simulate(plant, exo, design, 30.0, x0=[1.0], xi0=[0.0], strict=True)
+
+
+def test_constructor_warns_for_a_delay_outside_the_bound_on_its_sample():
+    with pytest.warns(dc.RealisationWarning, match=r"outside \[0, tau_max\] = \[0, 1\]"):
+        plant, exo = _scalar_models(tau_max=1.0, tau_rate=0.5, tau=1.5)
+    design = _scalar_design(plant, exo)
+    with pytest.warns(dc.RealisationWarning, match=r"it is 1\.5"):
+        resp = dc.simulate(plant, exo, design, 5.0, x0=[1.0], xi0=[0.0])
+    assert resp.success
+    with pytest.raises(dc.RealisationError, match=r"it is 1\.5"):
+        dc.simulate(plant, exo, design, 5.0, x0=[1.0], xi0=[0.0], strict=True)
+    with pytest.raises(ValueError, match=r"tau must be >= 0"):
+        _scalar_models(tau_max=1.0, tau=-0.1)
+
+
+def test_the_designs_certified_delay_bound_is_checked():
+    """A delay-dependent certificate covers tau <= its h only: a plant with a longer delay
+    (within the plant's own bound) is outside what the design certifies."""
+    plant, exo = _scalar_models(tau_max=1.0, tau_rate=0.5, tau=0.8)
+    design = _scalar_design(plant, exo, method="delay-dependent", tau_max=0.3, tau_rate=0.5)
+    match = r"the design's certified tau_max.*it is 0\.8; the design's certificate does not"
+    with pytest.warns(dc.RealisationWarning, match=match):
+        dc.simulate(plant, exo, design, 2.0, x0=[1.0], xi0=[0.0])
+    with pytest.raises(dc.RealisationError, match=match):
+        dc.simulate(plant, exo, design, 2.0, x0=[1.0], xi0=[0.0], strict=True)
+
+
+def test_the_designs_certified_rate_is_checked_and_none_means_any_rate():
+    plant, exo = _scalar_models(tau_max=1.0, tau_rate=0.5, tau=lambda t: 0.5 + 0.3 * np.sin(t))
+    slow = _scalar_design(plant, exo, method="delay-dependent", tau_max=1.0, tau_rate=0.1)
+    with pytest.warns(dc.RealisationWarning, match=r"the design's certified tau_rate"):
+        dc.simulate(plant, exo, slow, 3.0, x0=[1.0], xi0=[0.0])
+    any_rate = _scalar_design(plant, exo, method="delay-dependent", tau_max=1.0, tau_rate=None)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", dc.RealisationWarning)
+        dc.simulate(plant, exo, any_rate, 3.0, x0=[1.0], xi0=[0.0])
+
+
+def test_theorem1_certificate_still_covers_a_delay_beyond_the_plant_bound():
+    """Theorem 1 is delay-independent (design.tau_max = inf): the warning says the plant's
+    bound was left and that the certificate still covers the run."""
+    with pytest.warns(dc.RealisationWarning):  # the constructor's sample sees it too
+        plant, exo = _scalar_models(tau_max=1.0, tau_rate=0.5, tau=lambda t: 0.5 + 0.1 * t)
+    design = _scalar_design(plant, exo, method="theorem1", tau_max=np.inf, tau_rate=0.5)
+    with pytest.warns(dc.RealisationWarning, match=r"the plant's tau_max.*still covers it"):
+        dc.simulate(plant, exo, design, 8.0, x0=[1.0], xi0=[0.0])
+
+
+@pytest.mark.parametrize("value", ["yes", 1, None])
+def test_strict_must_be_a_bool(value):
+    plant, exo = _scalar_models(tau_max=1.0, tau_rate=0.5, tau=0.5)
+    with pytest.raises(TypeError, match=r"strict must be True or False"):
+        dc.simulate(plant, exo, _scalar_design(plant, exo), 1.0, x0=[1.0], xi0=[0.0], strict=value)

@@ -59,11 +59,7 @@ def test_printed_e1_shape_is_refused_naming_e1_and_e2():
         ({"tau_rate": 1.0}, r"tau_rate must satisfy 0 <= tau_rate < 1"),
         ({"tau_rate": -0.1}, r"tau_rate must satisfy"),
         ({"tau_max": "big"}, r"tau_max must be a number"),
-        ({"tau": 1.5}, r"tau must lie in \[0, tau_max\]"),
-        ({"tau": lambda t: 0.5 + 0.6 * np.sin(t)}, r"tau\(t\) must lie in \[0, tau_max\]"),
-        ({"tau": lambda t: 0.5 + 0.5 * np.sin(2 * t)}, r"rate of tau\(t\) must not exceed"),
         ({"F": lambda t: np.eye(3)[:2]}, r"F\(t\) must return a \(3, 3\) matrix"),
-        ({"F": lambda t: 1.1 * np.eye(3)}, r"spectral norm <= 1"),
         ({"F": np.eye(3)}, r"F must be a callable"),
         ({"Dunc": None}, r"E1 and E2 need Dunc"),
         ({"E1": None, "E2": None}, r"Dunc needs E1 or E2"),
@@ -72,6 +68,29 @@ def test_printed_e1_shape_is_refused_naming_e1_and_e2():
 def test_plant_validation_messages(overrides, pattern):
     with pytest.raises(ValueError, match=pattern):
         _plant(**overrides)
+
+
+@pytest.mark.parametrize(
+    ("overrides", "pattern"),
+    [
+        ({"tau": 1.5}, r"tau = 1.5 lies outside \[0, tau_max\]"),
+        ({"tau": lambda t: 0.7 + 0.4 * np.sin(t)}, r"tau\(t\) leaves \[0, tau_max\]"),
+        ({"tau": lambda t: 0.5 + 0.5 * np.sin(2 * t)}, r"rate of tau\(t\) exceeds tau_rate"),
+        ({"F": lambda t: 1.1 * np.eye(3)}, r"spectral norm <= 1"),
+    ],
+)
+def test_realisations_outside_the_bounds_are_warned_about(overrides, pattern):
+    """One policy for tau(t) and F(t) outside (2), (4): a RealisationWarning (simulate raises
+    with strict=True), never a refusal that strict cannot reach."""
+    with pytest.warns(dc.RealisationWarning, match=pattern):
+        _plant(**overrides)
+
+
+def test_a_negative_delay_is_refused():
+    with pytest.raises(ValueError, match=r"tau must be >= 0"):
+        _plant(tau=-0.5)
+    with pytest.raises(ValueError, match=r"tau\(t\) must be >= 0"):
+        _plant(tau=lambda t: np.sin(t))
 
 
 def test_plant_shape_messages_for_a_and_b():
