@@ -39,7 +39,7 @@ from .design import ControllerObserver, dobc_design, verify_certificate
 from .exceptions import DesignError, InfeasibleLMIError, SlowObserverWarning
 from .lmi.certificate import CertificateReport
 from .lmi.delay_dependent_dobc_check import DelayDependentReport
-from .performance import HinfPerformance
+from .performance import HinfPerformance, InactiveChannelWarning
 from .plotting import plot_response
 from .realisation import RealisationChecker, RealisationError, RealisationWarning
 from .simulate import ClosedLoop, ClosedLoopResponse, ClosedLoopRHS, closed_loop, simulate
@@ -63,6 +63,7 @@ __all__ = [
     "ExosystemWarning",
     "HarmonicSteadyState",
     "HinfPerformance",
+    "InactiveChannelWarning",
     "InfeasibleLMIError",
     "LinearRHS",
     "MarginResult",

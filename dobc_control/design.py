@@ -637,6 +637,7 @@ class _Composite:
                 "the composite certificate fails the independent check of the observer's decay "
                 f"({', '.join(report.violated_blocks)})",
                 alpha=point,
+                point_name=synthesis.point_name,
             )
         info.update(solution.info, time=time.perf_counter() - start)
         info["loop_abscissa"] = _loop_abscissa(data, report.K)
@@ -889,6 +890,7 @@ def _timed_solve(
         options=options,
         lmi=lmi,
         alpha=point,
+        point_name="alpha" if lmi == "LMI (14)" else "scalars",
     )
     solved.info["build_time"] = built - start
     solved.info["time"] = time.perf_counter() - start

@@ -59,7 +59,10 @@ class InfeasibleLMIError(DesignError):
     t : float or None
         The best level t the solver reached (``t < 0`` would certify (14)).
     alpha : tuple of float or None
-        The alpha_1..alpha_4 at which (14) was posed.
+        The point at which the LMI was posed: alpha_1..alpha_4 of (14), or the scalars
+        (epsilon, rho) of (S11) for the delay-dependent method (see `point_name`).
+    point_name : str
+        What the point is called in the message: ``"alpha"`` or ``"scalars"``.
     reason : str
         What went wrong, in words.
     solves : int or None
@@ -74,8 +77,10 @@ class InfeasibleLMIError(DesignError):
         t: float | None = None,
         alpha: tuple[float, ...] | None = None,
         solves: int | None = None,
+        point_name: str = "alpha",
     ) -> None:
         self.reason = reason
+        self.point_name = point_name
         self.solves = solves
         self.status = status
         self.t = t
@@ -86,12 +91,17 @@ class InfeasibleLMIError(DesignError):
         if t is not None:
             details.append(f"best t = {t:.6g}")
         if alpha is not None:
-            details.append("alpha = (" + ", ".join(f"{a:g}" for a in alpha) + ")")
+            details.append(f"{point_name} = (" + ", ".join(f"{a:g}" for a in alpha) + ")")
         super().__init__(reason + (f" [{'; '.join(details)}]" if details else ""))
 
     def __reduce__(self):
-        return (_rebuild_infeasible, (self.reason, self.status, self.t, self.alpha, self.solves))
+        return (
+            _rebuild_infeasible,
+            (self.reason, self.status, self.t, self.alpha, self.solves, self.point_name),
+        )
 
 
-def _rebuild_infeasible(reason, status, t, alpha, solves=None):
-    return InfeasibleLMIError(reason, status=status, t=t, alpha=alpha, solves=solves)
+def _rebuild_infeasible(reason, status, t, alpha, solves=None, point_name="alpha"):
+    return InfeasibleLMIError(
+        reason, status=status, t=t, alpha=alpha, solves=solves, point_name=point_name
+    )

@@ -132,6 +132,7 @@ def k_section(
     executor: Executor | None = None,
     width: int | None = None,
     hint: Callable[[Result], dict[str, Any]] | None = None,
+    on_round: Callable[[list[Result]], object] | None = None,
 ) -> Section[Result]:
     """Find where a monotone test stops passing, `width` points a round, to a bracket of `tol`.
 
@@ -169,6 +170,8 @@ def k_section(
         ``hint(lo_result) -> keywords``: once `lo` is known, every point is evaluated as
         ``evaluate(x, **hint(lo_result))``, from the bracket's low end at the start of its
         round (a warm start from the last point that passed, as a serial bisection has it).
+    on_round : callable, optional
+        ``on_round(results)`` after each round, here (a progress bar's update).
 
     Returns
     -------
@@ -185,6 +188,8 @@ def k_section(
         results = evaluate_round(function, points, executor)
         evaluations.extend(zip(points, results, strict=True))
         section.rounds += 1
+        if on_round is not None:
+            on_round(results)
         return results
 
     ends = ([lo, hi] if evaluate_hi else [lo])[:width]

@@ -23,9 +23,24 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from ._validation import as_matrix
+from .exceptions import warn_user
 from .systems import ExosystemDisturbance, UncertainDelaySystem
 
-__all__ = ["HinfPerformance"]
+__all__ = ["HinfPerformance", "InactiveChannelWarning"]
+
+
+class InactiveChannelWarning(UserWarning):
+    """A performance channel whose w enters nowhere or whose z measures nothing (issue 18)."""
+
+
+def _two_dimensional(value: ArrayLike, name: str, shape: str, reshape: str) -> NDArray:
+    """`value` as a 2-D matrix; a 1-D array is refused (a column or a row? the name says)."""
+    if np.ndim(value) == 1:
+        raise ValueError(
+            f"{name} must be a 2-D matrix of shape {shape}; got a 1-D array of shape "
+            f"{np.shape(value)} (write np.reshape({name}, {reshape}) for one {name[-1]})"
+        )
+    return as_matrix(value, name, (None, None))
 
 
 @dataclass(frozen=True, init=False)
@@ -64,12 +79,16 @@ class HinfPerformance:
         Dz: ArrayLike | None = None,
         Bxi: ArrayLike | None = None,
     ) -> None:
-        Bw = as_matrix(Bw, "Bw", (None, None))
-        Cz = as_matrix(Cz, "Cz", (None, Bw.shape[0]))
-        if Bw.shape[1] == 0 or Cz.shape[0] == 0:
+        Bw = _two_dimensional(Bw, "Bw", "(n, nw), one column per input w", "(-1, 1)")
+        Cz = _two_dimensional(Cz, "Cz", "(nz, n), one row per output z", "(1, -1)")
+        if Bw.shape[1] == 0:
+            raise ValueError(f"Bw must have at least one column (an input w); got {Bw.shape}")
+        if Cz.shape[0] == 0:
+            raise ValueError(f"Cz must have at least one row (an output z); got {Cz.shape}")
+        if Cz.shape[1] != Bw.shape[0]:
             raise ValueError(
-                f"Bw must have at least one column and Cz at least one row; got Bw {Bw.shape}, "
-                f"Cz {Cz.shape}"
+                f"Bw has {Bw.shape[0]} rows and Cz {Cz.shape[1]} columns: both must be the "
+                f"plant's number of states (Bw {Bw.shape}, Cz {Cz.shape})"
             )
         if Dz is not None:
             Dz = as_matrix(Dz, "Dz", (Cz.shape[0], None))
@@ -79,6 +98,22 @@ class HinfPerformance:
         object.__setattr__(self, "Cz", Cz)
         object.__setattr__(self, "Dz", Dz)
         object.__setattr__(self, "Bxi", Bxi)
+        self._note_inactive()
+
+    def _note_inactive(self) -> None:
+        """Warn when w reaches nothing or z measures nothing: gamma would bound a zero map."""
+        silent_z = not np.any(self.Cz) and (self.Dz is None or not np.any(self.Dz))
+        if self.is_inactive or silent_z:
+            which = (
+                "w reaches neither the plant nor the exosystem (Bw = 0 and Bxi = 0)"
+                if self.is_inactive
+                else "z measures nothing (Cz = 0 and Dz = 0)"
+            )
+            warn_user(
+                f"the performance channel is inactive: {which}, so the map w -> z is zero and a "
+                "certified gamma bounds nothing",
+                InactiveChannelWarning,
+            )
 
     @property
     def nw(self) -> int:
@@ -117,7 +152,10 @@ class HinfPerformance:
                 f"Bxi must have shape ({q}, {self.nw}) (the exosystem's states, columns of Bw); "
                 f"got {Bxi.shape}"
             )
-        return HinfPerformance(self.Bw, self.Cz, Dz, Bxi)
+        checked = object.__new__(HinfPerformance)  # checked and noted already: no warning twice
+        for name, value in (("Bw", self.Bw), ("Cz", self.Cz), ("Dz", Dz), ("Bxi", Bxi)):
+            object.__setattr__(checked, name, value)
+        return checked
 
     @property
     def is_inactive(self) -> bool:

@@ -9,6 +9,7 @@ roots for the decay rate, and the numpy check of every certificate.
 from __future__ import annotations
 
 import math
+import pickle
 
 import numpy as np
 import pytest
@@ -153,6 +154,35 @@ def test_unknown_rate_design():
 def test_bad_input_names_the_argument(kwargs, match):
     with pytest.raises(ValueError, match=match):
         dc.dobc_design(classic(), HARMONIC, **kwargs)
+
+
+@pytest.mark.parametrize("value", ["yes", 1, None])
+def test_unknown_rate_must_be_a_bool(value):
+    """'yes' was taken as True (issue 18, item 6)."""
+    with pytest.raises(TypeError, match=r"unknown_rate must be True or False"):
+        dc.dobc_design(classic(), HARMONIC, method="delay-dependent", unknown_rate=value)
+
+
+def _unreachable_unstable_mode():
+    """x1' = x1(t - tau) with no input: no gain stabilises it, so (S11) is infeasible."""
+    return dc.UncertainDelaySystem(
+        np.zeros((2, 2)), [[0.0], [1.0]], Ad=[[1.0, 0.0], [0.0, 0.0]], tau_max=1.0, tau_rate=0.5
+    )
+
+
+@pytest.mark.parametrize("performance", [None, dc.HinfPerformance(Bw=[[1], [0]], Cz=[[1, 0]])])
+def test_delay_dependent_refusals_name_the_scalars_not_alpha(performance):
+    with pytest.raises(dc.InfeasibleLMIError) as info:
+        dc.dobc_design(
+            _unreachable_unstable_mode(),
+            dc.ExosystemDisturbance.constant(),
+            method="delay-dependent",
+            scalars=(1.0, 2.0),
+            performance=performance,
+        )
+    assert "scalars = (1, 2)" in str(info.value) and "alpha" not in str(info.value)
+    assert info.value.point_name == "scalars" and info.value.alpha == (1.0, 2.0)
+    assert str(pickle.loads(pickle.dumps(info.value))) == str(info.value)  # a worker's refusal
 
 
 def test_delay_dependent_needs_a_positive_tau_max():

@@ -54,7 +54,7 @@ def test_printed_gains_and_bad_input(case):
         np.sort_complex(analysis.observer_eigenvalues),
         np.sort_complex(np.linalg.eigvals(exo.W + fighter.L_PRINTED @ plant.B @ exo.V)),
     )
-    with pytest.raises(ValueError, match="robustness margins need a design from dobc_design"):
+    with pytest.raises(ValueError, match="robustness=True needs a Theorem 1 design"):
         dc.analyse_design(plant, exo, printed, robustness=True)
     with pytest.raises(ValueError, match="design must be a ControllerObserver"):
         dc.analyse_design(plant, exo, fighter.K_PRINTED)

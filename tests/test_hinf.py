@@ -8,6 +8,8 @@ the package's closed-loop code, and integrate it with the true tau(t) and F(t).
 
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
 import pytest
 from scipy.integrate import simpson
@@ -107,7 +109,8 @@ def test_plain_certificate_satisfies_the_inactive_channel_for_some_gamma():
     plant, exo = fighter.plant(), fighter.exosystem()
     design = dc.dobc_design(plant, exo, alpha=ALPHA)
     data = Theorem1Data.from_models(plant, exo)
-    perf = HinfPerformance(Bw=np.zeros((3, 1)), Cz=np.eye(3)).for_models(plant, exo)
+    with pytest.warns(dc.InactiveChannelWarning, match="w reaches neither"):
+        perf = HinfPerformance(Bw=np.zeros((3, 1)), Cz=np.eye(3)).for_models(plant, exo)
     assert perf.is_inactive
     report = check_hinf_certificate(data, ALPHA, perf, design.certificate, 1.0)
     assert np.isfinite(report.certified_gamma)
@@ -128,7 +131,8 @@ def test_inactive_channel_is_infeasible_where_theorem1_is():
     with pytest.raises(InfeasibleLMIError):
         dc.dobc_design(plant, exo, alpha=ALPHA)
     data = Theorem1Data.from_models(plant, exo)
-    perf = HinfPerformance(Bw=np.zeros((2, 1)), Cz=np.eye(2)).for_models(plant, exo)
+    with pytest.warns(dc.InactiveChannelWarning):
+        perf = HinfPerformance(Bw=np.zeros((2, 1)), Cz=np.eye(2)).for_models(plant, exo)
     with pytest.raises(InfeasibleLMIError, match="H7"):
         solve_hinf(data, ALPHA, perf, scale=1.0)
 
@@ -152,7 +156,7 @@ def test_shapes_against_the_models_are_named(kwargs, name):
 
 
 def test_inconsistent_channel_is_refused_at_construction():
-    with pytest.raises(ValueError, match="Cz"):
+    with pytest.raises(ValueError, match=r"Bw has 2 rows and Cz 3 columns"):
         HinfPerformance(Bw=np.ones((2, 1)), Cz=np.ones((1, 3)))
     with pytest.raises(ValueError, match="Dz"):
         HinfPerformance(Bw=np.ones((2, 1)), Cz=np.ones((1, 2)), Dz=np.ones((2, 1)))
@@ -160,6 +164,31 @@ def test_inconsistent_channel_is_refused_at_construction():
         HinfPerformance(Bw=np.ones((2, 1)), Cz=np.ones((1, 2)), Bxi=np.ones((2, 2)))
     with pytest.raises(ValueError, match="Bw"):
         HinfPerformance(Bw=[[np.nan], [0.0]], Cz=np.ones((1, 2)))
+
+
+def test_a_1d_bw_or_cz_is_refused_naming_it():
+    """A 1-D Bw was read as a row, and the message then blamed Cz (issue 18, item 4)."""
+    with pytest.raises(
+        ValueError, match=r"^Bw must be a 2-D matrix .*np\.reshape\(Bw, \(-1, 1\)\)"
+    ):
+        HinfPerformance(Bw=np.ones(3), Cz=np.eye(3)[:1])
+    with pytest.raises(ValueError, match=r"^Cz must be a 2-D matrix"):
+        HinfPerformance(Bw=np.ones((3, 1)), Cz=np.ones(3))
+
+
+def test_an_inactive_channel_is_noted_once():
+    """Bw = 0 (w enters nowhere) or Cz = 0 with no Dz (z measures nothing): the map w -> z is
+    zero, so any gamma is 'certified'; a warning says so, once (not again in for_models)."""
+    plant, exo = small_plant(), dc.ExosystemDisturbance.harmonic(1.0)
+    with pytest.warns(dc.InactiveChannelWarning, match=r"Bw = 0 and Bxi = 0") as record:
+        HinfPerformance(Bw=np.zeros((2, 1)), Cz=np.eye(2)).for_models(plant, exo)
+    assert len(record) == 1
+    with pytest.warns(dc.InactiveChannelWarning, match=r"Cz = 0 and Dz = 0"):
+        HinfPerformance(Bw=np.ones((2, 1)), Cz=np.zeros((1, 2)))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", dc.InactiveChannelWarning)
+        HinfPerformance(Bw=np.ones((2, 1)), Cz=np.zeros((1, 2)), Dz=[[1.0]])  # z = u + d
+        HinfPerformance(Bw=np.zeros((2, 1)), Cz=np.eye(2), Bxi=np.ones((2, 1)))  # w moves xi
 
 
 def test_too_small_gamma_names_the_gamma_tried_and_the_smallest_certified(composite):
@@ -337,7 +366,8 @@ def test_design_reports_the_certified_gamma_above_the_frequency_response_peak(co
 
 def test_design_with_the_inactive_channel_has_the_plain_verdict():
     plant, exo = fighter.plant(), fighter.exosystem()
-    perf = HinfPerformance(Bw=np.zeros((3, 2)), Cz=np.eye(3))
+    with pytest.warns(dc.InactiveChannelWarning):
+        perf = HinfPerformance(Bw=np.zeros((3, 2)), Cz=np.eye(3))
     design = dc.dobc_design(plant, exo, performance=perf)
     assert design.report.feasible and np.isfinite(design.gamma)
 

@@ -179,3 +179,52 @@ def test_bad_arguments_name_themselves(models):
         uncertainty_margin(dc.UncertainDelaySystem(fighter.A, fighter.B), exo)
     with pytest.raises(ValueError, match="plant"):
         delay_rate_margin(np.eye(3), exo)
+
+
+# -- what the trial hit (issue 18): the LMI named, the progress shown, the solves counted ----
+
+
+def _scalar_loop():
+    plant = dc.UncertainDelaySystem([[-1.0]], [[1.0]], Ad=[[0.2]], tau_max=1.0, tau_rate=0.2)
+    return plant, dc.ExosystemDisturbance.constant()
+
+
+def test_max_delay_with_performance_names_the_bordered_lmi():
+    """With performance= the bisection solves (H9), not (S11): its result and its refusal say
+    so. The plant x' = -x + 0.2 x(t - tau) + u is certified at every delay (|0.2| < 1), so the
+    two designs at tol and at the cap both pass."""
+    plant, exo = _scalar_loop()
+    perf = dc.HinfPerformance(Bw=[[1.0]], Cz=[[1.0]])
+    result = dc.max_delay(
+        plant, exo, tau_cap=0.4, tol=0.2, performance=perf, gamma=5.0, scalars=(1.0, 1.0)
+    )
+    assert result.lmi == "(H9)" and "margin of (H9)" in str(result)
+    # Each design logs its (H9) solves; lmi_solves is their sum, at least one a design.
+    logged = len(result.design.solver["solves"])
+    assert result.lmi_solves >= result.solves + logged - 1
+    plain = dc.max_delay(plant, exo, tau_cap=0.4, tol=0.2, scalars=(1.0, 1.0))
+    assert plain.lmi == "(S11)" and plain.lmi_solves == plain.solves == 2
+
+
+def test_margins_show_progress_with_the_solves_and_follow_tqdm_disable_none(capsys):
+    pytest.importorskip("tqdm")
+    plant, exo = _scalar_loop()
+    dc.max_delay(plant, exo, tau_cap=0.4, tol=0.2, scalars=(1.0, 1.0), progress=True)
+    shown = capsys.readouterr().err
+    assert "tau_max margin of (S11)" in shown and "lmi_solves=2" in shown
+    dc.max_delay(plant, exo, tau_cap=0.4, tol=0.2, scalars=(1.0, 1.0), progress=False)
+    # None is tqdm's disable=None: no bar when stderr is no terminal (as under pytest).
+    dc.max_delay(plant, exo, tau_cap=0.4, tol=0.2, scalars=(1.0, 1.0))
+    assert capsys.readouterr().err == ""
+    with pytest.raises(TypeError, match="progress must be True, False or None"):
+        dc.max_delay(plant, exo, tau_cap=0.4, tol=0.2, progress="yes")
+
+
+def test_analyse_design_refuses_margins_of_a_delay_dependent_design_at_once():
+    """It computed the roots (seconds on a large plant) before refusing, and the refusal
+    pointed at dobc_design, which had made the design; it now refuses first, naming
+    max_delay."""
+    plant, exo = _scalar_loop()
+    design = dc.dobc_design(plant, exo, method="delay-dependent", scalars=(1.0, 1.0))
+    with pytest.raises(ValueError, match=r"delay-dependent .*dc\.max_delay"):
+        dc.analyse_design(plant, exo, design, tau=math.nan, robustness=True)

@@ -16,7 +16,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from .._validation import require_model
+from .._validation import checked_flag, require_model
 from ..design import ControllerObserver
 from ..systems import ExosystemDisturbance, UncertainDelaySystem
 from .robustness import MarginResult, delay_rate_margin, uncertainty_margin
@@ -103,6 +103,8 @@ def analyse_design(
     DesignAnalysis
     """
     require_model(design, ControllerObserver, "design")
+    if checked_flag(robustness, "robustness"):
+        _check_margins_apply(design)  # before the roots: refuse at once, not after seconds
     tau = plant.tau_max if tau is None else float(tau)
     A_cl = plant.A + plant.B @ design.K
     roots = rightmost_roots(A_cl, plant.Ad, tau, k=k)
@@ -115,9 +117,22 @@ def analyse_design(
         observer_eigenvalues=np.sort_complex(np.linalg.eigvals(design.observer_error_matrix)),
     )
     if robustness:
-        if design.alpha is None:
-            raise ValueError("robustness margins need a design from dobc_design (with alpha)")
         if plant.Dunc.size:  # without an uncertainty structure there is nothing to scale
             analysis.uncertainty_margin = uncertainty_margin(plant, exo, alpha=design.alpha)
         analysis.delay_rate_margin = delay_rate_margin(plant, exo, alpha=design.alpha)
     return analysis
+
+
+def _check_margins_apply(design: ControllerObserver) -> None:
+    """The margins bisect (14) at ``design.alpha``: refuse a design that has none."""
+    if design.method == "delay-dependent":
+        raise ValueError(
+            "robustness=True bisects Theorem 1's LMI (14) at design.alpha, and this design is "
+            "delay-dependent (LMI (S11), no alpha): for its margin use "
+            "dc.max_delay(plant, exo, ...), the largest tau_max (S11) certifies"
+        )
+    if design.alpha is None:
+        raise ValueError(
+            "robustness=True needs a Theorem 1 design from dobc_design (with alpha); this "
+            "design carries no alpha (gains given by hand?)"
+        )

@@ -177,6 +177,7 @@ def uncertainty_margin(
     s_max: float = 100.0,
     tol: float = 1e-3,
     executor: Executor | None = None,
+    progress: bool | None = None,
     **design_kw: Any,
 ) -> MarginResult:
     """Largest scale s of the uncertainty (E1, E2 -> s E1, s E2) for which (14) stays feasible.
@@ -200,6 +201,10 @@ def uncertainty_margin(
         Where the designs of a round run (a process or thread pool, Dask's
         ``client.get_executor()``); each worker receives the plant's data and builds the LMI
         itself. None: the serial bisection.
+    progress : bool or None
+        A tqdm bar over the designs, with the LMI solves so far (when tqdm is installed):
+        True shows it, False hides it, None (default, tqdm's ``disable=None``) shows it only
+        on a terminal. The result's ``solves`` and ``lmi_solves`` say how many were made.
     **design_kw
         Passed to :func:`dobc_design` (``solver``, ``bound``, ``observer_decay``, ...);
         ``observer_decay`` defaults to 0 here (the margin is one of (14) alone).
@@ -232,6 +237,7 @@ def uncertainty_margin(
         hi_solved=True,
         tol=tol,
         executor=check_executor(executor),
+        progress=progress,
     )
 
 
@@ -242,6 +248,7 @@ def delay_rate_margin(
     alpha: ArrayLike | str = (1.0, 1.0, 1.0, 1.0),
     tol: float = 1e-3,
     executor: Executor | None = None,
+    progress: bool | None = None,
     **design_kw: Any,
 ) -> MarginResult:
     """Largest delay-rate bound tau_D in [0, 1) of (2) for which (14) stays feasible.
@@ -258,6 +265,8 @@ def delay_rate_margin(
     tol : float
         Width of the final bracket (absolute), below 1.
     executor : concurrent.futures.Executor, optional
+        As for :func:`uncertainty_margin`.
+    progress : bool or None
         As for :func:`uncertainty_margin`.
     **design_kw
         Passed to :func:`dobc_design`.
@@ -287,6 +296,7 @@ def delay_rate_margin(
         hi_solved=False,
         tol=tol,
         executor=check_executor(executor),
+        progress=progress,
     )
 
 
@@ -298,6 +308,7 @@ def max_delay(
     tau_cap: float = 10.0,
     tol: float = 0.01,
     executor: Executor | None = None,
+    progress: bool | None = None,
     **design_kw: Any,
 ) -> MarginResult:
     """Largest delay bound tau_max that the delay-dependent LMI (S11) certifies, and its design.
@@ -321,6 +332,8 @@ def max_delay(
     tol : float
         Width of the final bracket (absolute, seconds); also the low end of the search.
     executor : concurrent.futures.Executor, optional
+        As for :func:`uncertainty_margin`.
+    progress : bool or None
         As for :func:`uncertainty_margin`.
     **design_kw
         Passed to :func:`dobc_design` (``scalars``, ``decay_rate``, ``gain_bound``, ``bound``,
@@ -372,6 +385,7 @@ def max_delay(
         tol=tol,
         lmi="(S11)",
         executor=check_executor(executor),
+        progress=progress,
     )
 
 
@@ -430,8 +444,11 @@ def _design_at(
         found = design()
     except InfeasibleLMIError as exc:
         return _Attempt(None, exc, spent + (1 if exc.solves is None else exc.solves))
-    solves = found.solver.get("search", {}).get("solves", 1)
-    solves += found.solver.get("auto_decay", {}).get("solves", 0)
+    # An H-infinity design logs each of its solves (scales, gammas) in solver["solves"].
+    hinf = found.solver.get("solves")
+    hinf = hinf if isinstance(hinf, list) else None
+    solves = found.solver.get("search", {}).get("solves", 1 if hinf is None else 0)
+    solves += found.solver.get("auto_decay", {}).get("solves", 0) + len(hinf or ())
     return _Attempt(found, None, spent + solves)
 
 
@@ -447,12 +464,16 @@ def _bisect(
     tol: float,
     lmi: str = "(14)",
     executor: Executor | None = None,
+    progress: bool | None = None,
 ) -> MarginResult:
     """Bisection (a k-section with an executor) on a monotone feasibility: certified on
     [0, value], not beyond hi."""
     start = time.perf_counter()
     searched = design_kw.get("method") == "delay-dependent" and "scalars" not in design_kw
-    with warnings.catch_warnings():
+    if design_kw.get("performance") is not None:  # the bordered LMI is the one solved
+        lmi = "(H9)" if lmi == "(S11)" else "(H7)"
+    bar = _ProgressBar(progress, f"{parameter} margin of {lmi}", _rounds(lo, hi, tol))
+    with warnings.catch_warnings(), bar:
         # A thread pool's workers share this filter: it bounds their own catch_warnings.
         warnings.simplefilter("ignore", SlowObserverWarning)
         section = k_section(
@@ -464,6 +485,7 @@ def _bisect(
             evaluate_hi=hi_solved,
             executor=executor,
             hint=_scalars if searched else None,
+            on_round=bar.update,
         )
     attempts = section.evaluations
     history = [(value, attempt.certified, attempt.level) for value, attempt in attempts]
@@ -492,6 +514,49 @@ def _bisect(
         lmi,
         section.rounds,
     )
+
+
+def _rounds(lo: float, hi: float, tol: float) -> int:
+    """About how many designs the serial bisection makes, the bar's first total: the ends,
+    then one a halving (grown as needed, with an executor's wider rounds)."""
+    return 2 + max(0, math.ceil(math.log2(max((hi - lo) / tol, 1.0))))
+
+
+class _ProgressBar:
+    """A tqdm bar over a bisection's designs, showing the LMI solves so far (or nothing)."""
+
+    def __init__(self, progress: bool | None, description: str, total: int) -> None:
+        if progress is not None and not isinstance(progress, bool):
+            raise TypeError(f"progress must be True, False or None; got {progress!r}")
+        self.bar = None
+        self.lmi_solves = 0
+        if progress is not False:
+            try:
+                from tqdm.auto import tqdm
+            except ImportError:
+                return
+            # tqdm's convention: disable=None hides the bar when the output is no terminal.
+            disable = None if progress is None else False
+            self.bar = tqdm(total=total, desc=description, unit="design", disable=disable)
+
+    def update(self, results: list[_Attempt]) -> None:
+        self.lmi_solves += sum(attempt.lmi_solves for attempt in results)
+        if self.bar is not None:
+            if self.bar.n + len(results) > self.bar.total:
+                self.bar.total = self.bar.n + len(results)
+            self.bar.set_postfix(lmi_solves=self.lmi_solves, refresh=False)
+            self.bar.update(len(results))
+
+    def __enter__(self) -> _ProgressBar:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        if self.bar is not None:
+            # The line that stays is the log: how many designs, and how many LMI solves.
+            self.bar.total = self.bar.n
+            self.bar.set_postfix(lmi_solves=self.lmi_solves, refresh=False)
+            self.bar.refresh()
+            self.bar.close()
 
 
 def _certified(attempt: _Attempt) -> bool:

@@ -202,12 +202,14 @@ def solve_hinf(
         return best
     tried = [entry["gamma"] for entry in solve.log if entry.get("gamma") is not None]
     lmi, inner = ("(H9)", "(S11)") if method == "delay-dependent" else ("(H7)", "(14)")
+    point_name = "scalars" if method == "delay-dependent" else "alpha"
     if gamma is None and not tried:
         raise InfeasibleLMIError(
             f"LMI {lmi} is infeasible for every gamma up to the bound {bound:g} at every scale "
             f"tried (the plain LMI {inner} is then likely infeasible too)",
             status=solve.log[-1].get("status", ""),
             alpha=alpha,
+            point_name=point_name,
         )
     hint = ""
     if gamma is not None:
@@ -223,6 +225,7 @@ def solve_hinf(
         status=solve.log[-1].get("status", ""),
         t=solve.log[-1].get("t"),
         alpha=alpha,
+        point_name=point_name,
     )
 
 

@@ -53,7 +53,10 @@ class SolvedLMI(Generic[Report]):
     lmi : str
         How refusals name the LMI, e.g. ``"LMI (14)"``.
     alpha : tuple of float or None
-        Theorem 1's alpha_1..alpha_4 when the LMI has them, for the refusal's record.
+        The point the LMI was posed at (Theorem 1's alpha_1..alpha_4, or the scalars of
+        (S11)), for the refusal's record.
+    point_name : str
+        The point's name in a refusal: ``"alpha"`` or ``"scalars"``.
     """
 
     certificate: dict[str, NDArray] | None
@@ -61,6 +64,7 @@ class SolvedLMI(Generic[Report]):
     check: Callable[[Mapping[str, NDArray]], Report]
     lmi: str = "LMI (14)"
     alpha: tuple[float, ...] | None = None
+    point_name: str = "alpha"
 
     @property
     def level(self) -> float:
@@ -71,7 +75,11 @@ class SolvedLMI(Generic[Report]):
     def refusal(self, reason: str) -> InfeasibleLMIError:
         """The error that reports this solve as no certificate, with its status, t and alpha."""
         return InfeasibleLMIError(
-            reason, status=self.info.get("status", ""), t=self.info.get("t"), alpha=self.alpha
+            reason,
+            status=self.info.get("status", ""),
+            t=self.info.get("t"),
+            alpha=self.alpha,
+            point_name=self.point_name,
         )
 
     def verified(self) -> Report:
@@ -113,6 +121,7 @@ def solve_lmi(
     options: Mapping[str, Any] | None = None,
     lmi: str = "LMI (14)",
     alpha: tuple[float, ...] | None = None,
+    point_name: str = "alpha",
 ) -> SolvedLMI[Report]:
     """Solve an LMI problem posed as ``minimise level`` and read its certificate back.
 
@@ -127,7 +136,7 @@ def solve_lmi(
         The numpy check that :meth:`SolvedLMI.verified` runs on the certificate.
     solver, options
         As for :func:`solve_problem`.
-    lmi, alpha
+    lmi, alpha, point_name
         As for :class:`SolvedLMI`.
 
     Returns
@@ -142,7 +151,9 @@ def solve_lmi(
     if ok and level.value is not None:
         info["t"] = float(level.np)
         certificate = read_values(unknowns)
-    return SolvedLMI(certificate=certificate, info=info, check=check, lmi=lmi, alpha=alpha)
+    return SolvedLMI(
+        certificate=certificate, info=info, check=check, lmi=lmi, alpha=alpha, point_name=point_name
+    )
 
 
 def solve_problem(
