@@ -6,6 +6,7 @@ resulting closed loop with its true time-varying delay and uncertainty.
 
 from .analysis import (
     Campaign,
+    CampaignStoreWarning,
     DelayStabilityResult,
     DesignAnalysis,
     HarmonicSteadyState,
@@ -49,6 +50,7 @@ __version__ = "0.1.0"
 
 __all__ = [
     "Campaign",
+    "CampaignStoreWarning",
     "CertificateReport",
     "ClosedLoop",
     "ClosedLoopRHS",

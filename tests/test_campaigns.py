@@ -9,7 +9,7 @@ import pytest
 from test_montecarlo import KW, printed_gains_models
 
 import dobc_control as dc
-from dobc_control.analysis import montecarlo
+from dobc_control.analysis import campaign_store, montecarlo
 from dobc_control.examples import fighter
 
 pytest.importorskip("pyarrow")
@@ -130,7 +130,7 @@ def test_an_interrupted_campaign_resumes_to_the_uninterrupted_one(
     real = run_until_interrupted(monkeypatch, after=2)
     with pytest.raises(KeyboardInterrupt):
         dc.monte_carlo(*models, store=path, **CAMPAIGN)
-    assert dc.open_campaign(path).completed_batches() == {0, 1}
+    assert dc.open_campaign(path).completed_batches == {0, 1}
     ran = []
     monkeypatch.setattr(montecarlo, "_run_batch", lambda job: ran.append(job.batch) or real(job))
     resumed = dc.monte_carlo(*models, store=path, **{**CAMPAIGN, "progress": True})
@@ -146,8 +146,9 @@ def test_a_store_missing_its_last_batch_resumes_with_keep_summaries(models, in_m
     for folder in ("traces", "summaries"):
         (path / folder / "batch-00003.parquet").unlink()
     (path / "traces" / "batch-00002.parquet").unlink()  # a batch whose summary file remains
-    assert dc.open_campaign(path).completed_batches() == {0, 1}
-    table = dc.monte_carlo(*models, store=path, keep="summaries", **CAMPAIGN)
+    assert dc.open_campaign(path).completed_batches == {0, 1}
+    with pytest.warns(dc.CampaignStoreWarning, match="batch 2's summary file .* no traces"):
+        table = dc.monte_carlo(*models, store=path, keep="summaries", **CAMPAIGN)
     assert table.equals(in_memory.summary_frame())
     outputs = dc.open_campaign(path).read_traces(range(8), signals=in_memory.output_labels)
     np.testing.assert_array_equal(outputs, in_memory.outputs)
@@ -243,3 +244,81 @@ def test_at_most_two_batches_per_worker_are_in_flight(models, in_memory):
         table = dc.monte_carlo(*models, executor=pool, keep="summaries", **CAMPAIGN)
     assert len(pool.futures) == 4 and max(pool.outstanding) <= 2
     assert_same_summaries(table, in_memory.summary)
+
+
+# -- what the trial hit (issue 18, items 5 and 9) --------------------------------------------
+
+
+def test_a_corrupt_manifest_is_named(models, tmp_path):
+    path = tmp_path / "store"
+    (path / "traces").mkdir(parents=True)
+    (path / "manifest.json").write_text('{"format": "dobc-campaign/1", "batches": [[0, 1')
+    with pytest.raises(ValueError, match=r"manifest\.json is not valid JSON .*corrupt"):
+        dc.open_campaign(path)
+    with pytest.raises(ValueError, match=r"manifest\.json is not valid JSON"):
+        dc.monte_carlo(*models, store=path, **CAMPAIGN)
+    (path / "manifest.json").write_text('{"format": "dobc-campaign/1"}')
+    with pytest.raises(ValueError, match=r"manifest\.json is not a complete manifest"):
+        dc.open_campaign(path)
+
+
+@pytest.mark.parametrize("folder", ["summaries", "traces"])
+def test_a_broken_batch_file_is_named_and_run_again(models, in_memory, tmp_path, folder):
+    """A 0-byte file counted as done, and pyarrow's ArrowInvalid came on reading; now the
+    file is set aside under a hidden name, named in a warning, and its batch re-run."""
+    path = tmp_path / "store"
+    dc.monte_carlo(*models, store=path, **CAMPAIGN)
+    broken = path / folder / "batch-00001.parquet"
+    broken.write_bytes(b"")
+    assert dc.open_campaign(path).completed_batches == {0, 2, 3}
+    ran = []
+    real = montecarlo._run_batch
+    try:
+        montecarlo._run_batch = lambda job: ran.append(job.batch) or real(job)
+        with pytest.warns(dc.CampaignStoreWarning, match=r"batch 1's file .*batch-00001"):
+            resumed = dc.monte_carlo(*models, store=path, **CAMPAIGN)
+    finally:
+        montecarlo._run_batch = real
+    assert ran == [1]
+    np.testing.assert_array_equal(resumed.states, in_memory.states)
+    assert (path / folder / ".batch-00001.parquet.broken").exists()
+    assert dc.open_campaign(path).complete
+
+
+def test_read_summaries_is_a_frame_as_monte_carlo_returns(stored, in_memory, monkeypatch):
+    path, _ = stored
+    campaign = dc.open_campaign(path)
+    assert campaign.read_summaries().equals(in_memory.summary_frame())
+    monkeypatch.setitem(sys.modules, "pandas", None)
+    arrays = campaign.read_summaries()
+    np.testing.assert_array_equal(arrays["trace"], np.arange(8))
+    assert_same_summaries(arrays, in_memory.summary)
+
+
+def test_completed_batches_is_a_property_and_the_call_is_deprecated(stored):
+    campaign = dc.open_campaign(stored[0])
+    assert campaign.completed_batches == {0, 1, 2, 3}
+    with pytest.deprecated_call(match="completed_batches is a property"):
+        assert campaign.completed_batches() == {0, 1, 2, 3}
+
+
+def test_the_manifest_records_the_time_grid_not_every_time(stored, in_memory):
+    path, _ = stored
+    text = (path / "manifest.json").read_text()
+    assert len(text) < 2_000  # 601 times written out would take about 4 kB
+    campaign = dc.open_campaign(path)
+    assert campaign.manifest["time"] == {"start": 0.0, "stop": 6.0, "count": 601}
+    np.testing.assert_array_equal(campaign.time, in_memory.time)  # bit for bit
+    irregular = np.array([0.0, 0.5, 2.0])
+    assert campaign_store.time_grid(irregular) == [0.0, 0.5, 2.0]
+
+
+def test_a_refused_resume_lists_only_what_the_caller_changed(models, stored):
+    """Another L changes the observer's start sigma0 = xi_hat0 + L x0, which nobody gave: the
+    refusal names the loop, not an 'initial state'."""
+    path, _ = stored
+    plant, exo, _design = models
+    other = dc.ControllerObserver.from_gains(plant, exo, fighter.K_PRINTED, 2 * fighter.L_PRINTED)
+    with pytest.raises(ValueError, match=r"closed loop \(plant, exo, design\)") as error:
+        dc.monte_carlo(plant, exo, other, store=path, **CAMPAIGN)
+    assert "initial state" not in str(error.value)

@@ -2,7 +2,7 @@
 the harmonic steady state, campaigns."""
 
 from .baselines import RobustFeedback, robust_state_feedback, verify_robust_feedback
-from .campaign_store import Campaign, open_campaign
+from .campaign_store import Campaign, CampaignStoreWarning, open_campaign
 from .delay_dependent import DelayStabilityResult, delay_dependent_stability
 from .design_analysis import DesignAnalysis, analyse_design
 from .harmonic import (
@@ -18,6 +18,7 @@ from .roots import delay_margin, rightmost_roots, spectral_abscissa, stable_dela
 
 __all__ = [
     "Campaign",
+    "CampaignStoreWarning",
     "DelayStabilityResult",
     "DesignAnalysis",
     "HarmonicSteadyState",

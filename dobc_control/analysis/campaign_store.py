@@ -16,6 +16,12 @@ a record of the batches done. The long ("tidy") table is what ``pandas.read_parq
 ``xarray.Dataset.from_dataframe(frame.set_index(["trace", "time"]))`` turns a selection into an
 array. Readers skip the hidden partial files (names starting with ".").
 
+On resuming, each batch file's Parquet footer is checked (its row count against the manifest):
+a batch with a file that is empty or unreadable (a disk filled up, a copy cut short), or with a
+summary but no traces, has its files moved aside under hidden names ending ``.broken``, named in
+a :class:`CampaignStoreWarning`, and is run again. The manifest records the output times by their grid (start, stop, count) when they are
+uniform, not time by time.
+
 The trace files hold the union of the response's outputs and closed-loop states (the plant's
 states once), in float64, so that the traces read back equal the ones computed.
 """
@@ -24,6 +30,7 @@ from __future__ import annotations
 
 import json
 import os
+import warnings
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -31,11 +38,31 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["Campaign", "open_campaign"]
+__all__ = ["Campaign", "CampaignStoreWarning", "open_campaign"]
 
 FORMAT = "dobc-campaign/1"
 MANIFEST = "manifest.json"
 SUMMARY_FIELDS = ("peak", "settling_time", "steady_state_error", "success")
+
+
+class CampaignStoreWarning(UserWarning):
+    """A batch file of a campaign store is broken; its batch is run again on resuming."""
+
+
+def time_grid(times: NDArray) -> dict[str, float | int] | list[float]:
+    """The output times as the manifest records them: ``{start, stop, count}`` for a uniform
+    grid (``numpy.linspace`` gives the same times back, bit for bit), else the list."""
+    if times.size >= 2:
+        grid = np.linspace(times[0], times[-1], times.size)
+        if np.array_equal(grid, times):
+            return {"start": float(times[0]), "stop": float(times[-1]), "count": int(times.size)}
+    return times.tolist()
+
+
+def _grid_times(recorded: Any) -> NDArray:
+    if isinstance(recorded, dict):
+        return np.linspace(recorded["start"], recorded["stop"], recorded["count"])
+    return np.asarray(recorded, dtype=float)
 
 
 def _pyarrow():
@@ -104,7 +131,8 @@ def prepare_store(path: str | os.PathLike, manifest: dict, resume: bool) -> set[
                 f"store={str(root)!r} already holds this campaign; pass resume=True to "
                 "continue it, or choose another path"
             )
-        return campaign.completed_batches()
+        campaign.set_aside_broken()
+        return set(campaign.completed_batches)
     if root.exists() and (not root.is_dir() or any(root.iterdir())):
         raise ValueError(
             f"store must be a new or empty directory, or a campaign store to resume; "
@@ -164,55 +192,119 @@ class Campaign:
     """
 
     def __init__(self, path: str | os.PathLike) -> None:
-        _, _, ds, _ = _pyarrow()
+        _pyarrow()
         self.path = Path(path)
         manifest_file = self.path / MANIFEST
         if not manifest_file.exists():
             raise ValueError(f"path must be a campaign store; {str(self.path)!r} has no {MANIFEST}")
-        self.manifest = json.loads(manifest_file.read_text())
+        self.manifest = _read_manifest(manifest_file)
         if self.manifest.get("format") != FORMAT:
             raise ValueError(
                 f"path must be a store of format {FORMAT!r}; {str(self.path)!r} is "
                 f"{self.manifest.get('format')!r}"
             )
-        self.traces = ds.dataset(self.path / "traces", format="parquet")
-        self.summaries = ds.dataset(self.path / "summaries", format="parquet")
+        keys = ("parameters", "batches", "time", "signals")
+        missing = [key for key in keys if key not in self.manifest]
+        if missing:
+            raise ValueError(f"{manifest_file} is not a complete manifest: it lacks {missing}")
+
+    @property
+    def traces(self):
+        """The traces as a pyarrow dataset (opened when asked: see the class's notes)."""
+        _, _, ds, _ = _pyarrow()
+        return ds.dataset(self.path / "traces", format="parquet")
+
+    @property
+    def summaries(self):
+        """The summaries as a pyarrow dataset (opened when asked)."""
+        _, _, ds, _ = _pyarrow()
+        return ds.dataset(self.path / "summaries", format="parquet")
 
     @property
     def time(self) -> NDArray:
         """The output times shared by every trace."""
-        return np.asarray(self.manifest["time"], dtype=float)
+        return _grid_times(self.manifest["time"])
 
     @property
     def signals(self) -> list[str]:
         """The stored signals: the outputs, then the closed-loop states that are not outputs."""
         return list(self.manifest["signals"])
 
-    def completed_batches(self) -> set[int]:
-        """The batches whose traces and summaries are both written."""
-        done = set()
-        for batch in range(len(self.manifest["batches"])):
+    @property
+    def completed_batches(self) -> _BatchSet:
+        """The batches whose traces and summaries are both written and readable: their
+        Parquet footers give the row counts the manifest implies (a 0-byte or cut file does
+        not count). A property; calling it, ``completed_batches()``, still works (deprecated).
+        """
+        return _BatchSet(
+            b for b, (present, broken) in self._batch_files() if not broken and len(present) == 2
+        )
+
+    def _batch_files(self) -> list[tuple[int, tuple[list[Path], list[Path]]]]:
+        """Each batch's files present, and the broken ones among them."""
+        steps = self.time.size
+        found = []
+        for batch, indices in enumerate(self.manifest["batches"]):
             name = _batch_name(batch)
-            if (self.path / "summaries" / name).exists() and (self.path / "traces" / name).exists():
-                done.add(batch)
-        return done
+            rows = {"traces": len(indices) * steps, "summaries": len(indices)}
+            present = [self.path / f / name for f in rows if (self.path / f / name).exists()]
+            broken = [p for p in present if not _readable(p, rows[p.parent.name])]
+            found.append((batch, (present, broken)))
+        return found
+
+    def set_aside_broken(self) -> list[Path]:
+        """Move the files of each batch with a broken file (or a summary without its traces)
+        to hidden ``.broken`` names (readers skip them) and warn, naming them: the batch
+        counts as not done, to be run again. Returns the files moved."""
+        moved = []
+        for batch, (present, broken) in self._batch_files():
+            orphan = len(present) == 1 and present[0].parent.name == "summaries"
+            if not broken and not orphan:
+                continue
+            for file in present:
+                aside = file.with_name("." + file.name + ".broken")
+                os.replace(file, aside)
+                moved.append(aside)
+            what = (
+                f"file {', '.join(map(str, broken))} is empty or not the Parquet file its "
+                "manifest implies"
+                if broken
+                else f"summary file {present[0]} has no traces file"
+            )
+            warnings.warn(
+                f"campaign store {str(self.path)!r}: batch {batch}'s {what}; its files are moved "
+                "to hidden names ending .broken, and the batch is run again",
+                CampaignStoreWarning,
+                stacklevel=4,
+            )
+        return moved
 
     @property
     def complete(self) -> bool:
         """Whether every batch of the campaign is written."""
-        return len(self.completed_batches()) == len(self.manifest["batches"])
+        return len(self.completed_batches) == len(self.manifest["batches"])
 
-    def read_summaries(self) -> dict[str, NDArray]:
+    def summary_arrays(self) -> dict[str, NDArray]:
         """The summaries written so far, sorted by trace: a dict of arrays (no pandas needed)."""
         table = self.summaries.to_table()
         order = np.argsort(table.column("trace").to_numpy())
         return {name: table.column(name).to_numpy()[order] for name in table.column_names}
 
+    def read_summaries(self):
+        """The summaries written so far, as ``monte_carlo(..., keep="summaries")`` returns
+        them: a pandas DataFrame indexed by trace, or without pandas a dict of arrays sorted by
+        trace (:meth:`summary_arrays`)."""
+        try:
+            import pandas as pd
+        except ImportError:
+            return self.summary_arrays()
+        return pd.DataFrame(self.summary_arrays()).set_index("trace")
+
     def summary_frame(self):
         """The summaries written so far as a pandas DataFrame indexed by trace (needs pandas)."""
         import pandas as pd
 
-        return pd.DataFrame(self.read_summaries()).set_index("trace")
+        return pd.DataFrame(self.summary_arrays()).set_index("trace")
 
     def read_traces(self, indices: Sequence[int], signals: Sequence[str] | None = None) -> NDArray:
         """The traces `indices` as an array (signals, traces, time), the response's layout.
@@ -249,6 +341,42 @@ class Campaign:
         rank = np.searchsorted(present, indices)
         values = np.stack([table.column(s).to_numpy()[order].reshape(-1, steps) for s in names])
         return values[:, rank]
+
+
+class _BatchSet(frozenset):
+    """A set of batch indices that can still be called, as the method it replaces was."""
+
+    def __call__(self) -> set[int]:
+        warnings.warn(
+            "Campaign.completed_batches is a property: write campaign.completed_batches, "
+            "without the call",
+            DeprecationWarning,
+            stacklevel=2,
+        )
+        return set(self)
+
+
+def _read_manifest(manifest_file: Path) -> dict:
+    """The manifest's JSON, or a ValueError naming the file (a corrupt or truncated store)."""
+    try:
+        manifest = json.loads(manifest_file.read_text())
+    except (json.JSONDecodeError, UnicodeDecodeError) as err:
+        raise ValueError(
+            f"{manifest_file} is not valid JSON ({err}): the campaign store's manifest is "
+            "corrupt; restore it, or start the campaign in a new directory"
+        ) from err
+    if not isinstance(manifest, dict):
+        raise ValueError(f"{manifest_file} must hold a JSON object; got {type(manifest).__name__}")
+    return manifest
+
+
+def _readable(file: Path, rows: int) -> bool:
+    """Whether `file` is a Parquet file of `rows` rows (its footer only is read)."""
+    _, _, _, pq = _pyarrow()
+    try:
+        return pq.read_metadata(file).num_rows == rows
+    except Exception:  # pyarrow's ArrowInvalid, OSError: any unreadable file is broken
+        return False
 
 
 def open_campaign(path: str | os.PathLike) -> Campaign:

@@ -458,7 +458,10 @@ def monte_carlo(
     if store is not None:
         parameters = dict(n=n, seed=seed, T=T, batch_size=batch_size, kinds=list(kinds))
         parameters.update(rtol=rtol, atol=atol, tau_max=plant.tau_max, tau_rate=plant.tau_rate)
-        manifest = _manifest(loop, jobs, times, z0, parameters)
+        # The user's initial values, not the observer's state sigma0 = xi_hat0 + L x0: with
+        # another design a refusal would list a difference in it that nobody gave.
+        start = np.concatenate([z0[: loop.n + loop.q], initial_estimate(exo, dhat0, xi_hat0)])
+        manifest = _manifest(loop, jobs, times, start, parameters)
         done = campaign_store.prepare_store(store, manifest, resume)
     collected = _Collected(loop, samples, times, keep == "traces", store)
     if done:
@@ -508,7 +511,7 @@ def _loop_digest(loop: ClosedLoop) -> str:
     return digest.hexdigest()
 
 
-def _manifest(loop: ClosedLoop, jobs, times, z0, parameters: dict) -> dict:
+def _manifest(loop: ClosedLoop, jobs, times, start, parameters: dict) -> dict:
     """What identifies the campaign in its store (the parameters compared on resuming)."""
     parameters = dict(parameters)
     seed = parameters["seed"]
@@ -518,15 +521,15 @@ def _manifest(loop: ClosedLoop, jobs, times, z0, parameters: dict) -> dict:
         json.dumps(parameters["seed"])
     except TypeError:
         parameters["seed"] = repr(seed)
-    parameters["t_eval"] = times.tolist()
-    parameters["initial state (x0, xi0, dhat0, xi_hat0)"] = z0.tolist()
+    parameters["t_eval"] = campaign_store.time_grid(times)
+    parameters["initial state (x0, xi0, xi_hat0)"] = start.tolist()
     parameters["closed loop (plant, exo, design)"] = _loop_digest(loop)
     signals = loop.output_labels + [s for s in loop.state_labels if s not in loop.output_labels]
     return {
         "format": campaign_store.FORMAT,
         "parameters": parameters,
         "batches": [[s.index for s in job.samples] for job in jobs],
-        "time": times.tolist(),
+        "time": campaign_store.time_grid(times),
         "signals": signals,
         "state_labels": list(loop.state_labels),
     }
@@ -558,7 +561,7 @@ class _Collected:
             self.z[rows] = result.z
 
     def add_stored(self, campaign: campaign_store.Campaign) -> None:
-        stored = campaign.read_summaries()
+        stored = campaign.summary_arrays()
         rows = stored["trace"]
         for key in campaign_store.SUMMARY_FIELDS:
             self.summary[key][rows] = stored[key]
