@@ -401,8 +401,9 @@ def dobc_design(
     ----------
     plant : UncertainDelaySystem or array_like
         The plant (1)-(4), or its A matrix (then `exo` is B and `args` are Ad, W, V). A
-        :class:`control.StateSpace` ``sys`` becomes one with
-        ``UncertainDelaySystem(sys.A, sys.B, Ad=..., tau_max=..., tau_rate=...)``.
+        :class:`control.StateSpace` or :class:`control.TransferFunction` ``sys`` is not taken
+        as it stands (it has no Ad, no delay bounds): make the plant with
+        ``UncertainDelaySystem.from_system(sys, Ad=..., tau_max=..., tau_rate=...)``.
     exo : ExosystemDisturbance or array_like
         The exosystem (6), or B in the raw-matrix form.
     *args : array_like
@@ -1105,8 +1106,9 @@ def _models(
     if isinstance(plant, ct.InputOutputSystem) or len(args) != 3:
         raise ModelTypeError(
             f"plant must be an UncertainDelaySystem; got {type(plant).__name__}. Make one from a "
-            "StateSpace sys with dc.UncertainDelaySystem(sys.A, sys.B, Ad=..., tau_max=..., "
-            "tau_rate=...), or pass raw matrices (A, B, Ad, W, V) with tau_rate=... "
+            "StateSpace or TransferFunction sys with dc.UncertainDelaySystem.from_system(sys, "
+            "Ad=..., tau_max=..., tau_rate=...), or pass raw matrices (A, B, Ad, W, V) with "
+            "tau_rate=... "
             f"(got {2 + len(args)} positional arguments)"
         )
     if "tau_rate" not in kwargs:

@@ -19,7 +19,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from ._validation import as_matrix, as_vector, finite_number, positive_int, require_model
-from .exceptions import warn_user
+from .exceptions import ModelTypeError, warn_user
 
 __all__ = [
     "ExosystemDisturbance",
@@ -191,6 +191,63 @@ class UncertainDelaySystem(PicklableStateSpace):
         if kwargs.get("outputs") is None:
             kwargs["outputs"] = kwargs.get("states") or [f"x[{i}]" for i in range(n)]
         super().__init__(A, B, C, D, **kwargs)
+
+    @classmethod
+    def from_system(
+        cls, sys: ct.StateSpace | ct.TransferFunction, **plant: Any
+    ) -> UncertainDelaySystem:
+        """The plant (1)-(4) with the nominal part of a python-control model, its names kept.
+
+        Parameters
+        ----------
+        sys : control.StateSpace or control.TransferFunction
+            The delay-free nominal model (A, B); a transfer function is realised with
+            :func:`control.ss`. Every state must be measured: C the identity and D zero
+            (the design is full-state feedback). Its name and its input and state names are
+            kept; the outputs are the states, so they carry the states' names (the output
+            names, when only those were given).
+        **plant
+            The rest of the model, as for the constructor: ``Ad``, ``Dunc``, ``E1``, ``E2``,
+            ``tau_max``, ``tau_rate``, ``tau``, ``F`` (and ``name``, ``inputs``, ``states`` to
+            rename).
+
+        Examples
+        --------
+        >>> import control as ct
+        >>> import dobc_control as dc
+        >>> motor = ct.ss([[0, 1], [0, -2]], [[0], [1]], [[1, 0], [0, 1]], 0,
+        ...               states=["theta", "omega"], inputs=["v"])
+        >>> plant = dc.UncertainDelaySystem.from_system(
+        ...     motor, Ad=[[0, 0], [0, -0.1]], tau_max=0.2, tau_rate=0.1)
+        >>> plant.state_labels, plant.input_labels, plant.output_labels
+        (['theta', 'omega'], ['v'], ['theta', 'omega'])
+        """
+        realised = isinstance(sys, ct.TransferFunction)
+        if realised:
+            sys = ct.ss(sys)
+        if not isinstance(sys, ct.StateSpace) or isinstance(sys, UncertainDelaySystem):
+            raise ModelTypeError(
+                "sys must be a control.StateSpace or control.TransferFunction; got "
+                f"{type(sys).__name__}"
+            )
+        _check_statespace_keywords({"dt": sys.dt}, "from_system", (), "sys")
+        n = sys.nstates
+        if sys.C.shape != (n, n) or not np.allclose(sys.C, np.eye(n), rtol=0, atol=0):
+            hint = "write the model with every state measured, ct.ss(A, B, np.eye(n), 0)"
+            if realised:
+                hint = f"a transfer function's realisation measures its output only; {hint}"
+            elif sys.C.shape == (n, n) and np.linalg.matrix_rank(sys.C) == n:
+                hint = "its C is invertible: ct.similarity_transform(sys, sys.C) has C = I"
+            raise ValueError(
+                f"sys must measure every state (C the {n}x{n} identity), as the design is "
+                f"full-state feedback u = K x; got C of shape {sys.C.shape}: {hint}"
+            )
+        states = list(sys.state_labels)
+        default = [f"x[{i}]" for i in range(n)]
+        if states == default and list(sys.output_labels) != [f"y[{i}]" for i in range(n)]:
+            states = list(sys.output_labels)  # with C = I the outputs name the states
+        names = {"name": sys.name, "inputs": list(sys.input_labels), "states": states}
+        return cls(sys.A, sys.B, D=sys.D, **{**names, **plant})
 
     @property
     def has_uncertainty(self) -> bool:

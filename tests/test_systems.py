@@ -8,6 +8,7 @@ import pytest
 
 import dobc_control as dc
 from dobc_control.examples import fighter
+from dobc_control.exceptions import ModelTypeError
 
 
 def _plant(**overrides):
@@ -286,3 +287,76 @@ def test_rich_displays_do_not_raise():
         assert system._repr_latex_() is None and system._repr_markdown_() is None
         page = system._repr_html_()
         assert page.startswith("<p><b>") and "&lt;" in page and "W =" in str(exo)
+
+
+# -- a plant from a python-control model (issue 18, item 7) ----------------------------------
+
+
+def test_from_system_keeps_the_model_and_its_names():
+    motor = ct.ss(
+        [[0.0, 1.0], [0.0, -2.0]],
+        [[0.0], [1.0]],
+        np.eye(2),
+        0,
+        states=["theta", "omega"],
+        inputs=["v"],
+        name="motor",
+    )
+    plant = dc.UncertainDelaySystem.from_system(
+        motor,
+        Ad=[[0.0, 0.0], [0.0, -0.1]],
+        tau_max=0.2,
+        tau_rate=0.1,
+        Dunc=[[0.0], [1.0]],
+        E1=[[0.0, 0.5]],
+    )
+    np.testing.assert_array_equal(plant.A, motor.A)
+    np.testing.assert_array_equal(plant.B, motor.B)
+    assert (plant.name, plant.input_labels, plant.state_labels) == (
+        "motor",
+        ["v"],
+        motor.state_labels,
+    )
+    assert plant.output_labels == ["theta", "omega"]  # the outputs are the states
+    assert (plant.tau_max, plant.tau_rate) == (0.2, 0.1) and plant.has_uncertainty
+    named_outputs = ct.ss(motor.A, motor.B, np.eye(2), 0, outputs=["theta", "omega"])
+    assert dc.UncertainDelaySystem.from_system(named_outputs).state_labels == ["theta", "omega"]
+
+
+def test_from_system_realises_a_first_order_transfer_function():
+    """1/(s + 2): the realisation x' = -2 x + u, y = x measures its one state."""
+    tf = ct.tf([1.0], [1.0, 2.0], inputs="u", outputs="level")
+    plant = dc.UncertainDelaySystem.from_system(tf, tau_max=1.0)
+    assert plant.state_labels == ["level"]
+    # The same pole and DC gain as the transfer function: an independent check of the realisation.
+    np.testing.assert_allclose(np.linalg.eigvals(plant.A), [-2.0])
+    np.testing.assert_allclose(ct.dcgain(plant), ct.dcgain(tf))
+
+
+@pytest.mark.parametrize(
+    ("sys", "pattern"),
+    [
+        (ct.tf([1.0], [1.0, 2.0, 3.0]), r"transfer function's realisation measures its output"),
+        (
+            ct.ss([[0.0, 1.0], [-1.0, -1.0]], [[0.0], [1.0]], [[0.0, 1.0], [1.0, 0.0]], 0),
+            r"ct\.similarity_transform\(sys, sys\.C\) has C = I",
+        ),
+        (ct.ss([[-1.0]], [[1.0]], [[1.0]], [[1.0]]), r"D must be zero"),
+        (ct.ss([[-1.0]], [[1.0]], [[1.0]], 0, dt=0.1), r"sys must be continuous-time"),
+    ],
+)
+def test_from_system_refuses_what_is_no_full_state_model(sys, pattern):
+    with pytest.raises(ValueError, match=pattern):
+        dc.UncertainDelaySystem.from_system(sys, tau_max=1.0)
+
+
+def test_from_system_takes_only_python_control_models():
+    with pytest.raises(ModelTypeError, match=r"sys must be a control\.StateSpace"):
+        dc.UncertainDelaySystem.from_system(np.eye(2))
+
+
+def test_dobc_design_of_a_statespace_points_to_from_system():
+    """The docstring said a StateSpace was accepted; the refusal now names the way that is."""
+    sys = ct.ss([[-1.0]], [[1.0]], [[1.0]], 0)
+    with pytest.raises(ModelTypeError, match=r"UncertainDelaySystem\.from_system\(sys"):
+        dc.dobc_design(sys, dc.ExosystemDisturbance.constant())
