@@ -6,7 +6,14 @@ import os
 import sys
 import warnings
 
-__all__ = ["DesignError", "InfeasibleLMIError", "ModelTypeError", "SlowObserverWarning"]
+__all__ = [
+    "DesignError",
+    "InfeasibleLMIError",
+    "ModelTypeError",
+    "RealisationError",
+    "RealisationWarning",
+    "SlowObserverWarning",
+]
 
 _PACKAGE_DIR = os.path.dirname(os.path.abspath(__file__)) + os.sep
 
@@ -27,6 +34,14 @@ def warn_user(message: str, category: type[Warning]) -> None:
 
 class DesignError(Exception):
     """A design could not be produced."""
+
+
+class RealisationWarning(UserWarning):
+    """The realised tau(t) or F(t) leaves the bounds (2) or (4) that the design assumed."""
+
+
+class RealisationError(ValueError):
+    """The realised tau(t) or F(t) leaves the bounds (2) or (4) (``strict=True``)."""
 
 
 class SlowObserverWarning(UserWarning):

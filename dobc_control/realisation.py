@@ -37,7 +37,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from ._validation import checked_flag, require_model
-from .exceptions import warn_user
+from .exceptions import RealisationError, RealisationWarning, warn_user
 from .profiles import profile_at
 from .systems import UncertainDelaySystem
 
@@ -51,14 +51,6 @@ __all__ = [
 
 # Points per vectorised evaluation of the profiles: bounds memory on long horizons.
 _CHUNK = 65_536
-
-
-class RealisationWarning(UserWarning):
-    """The realised tau(t) or F(t) leaves the bounds (2) or (4) that the design assumed."""
-
-
-class RealisationError(ValueError):
-    """The realised tau(t) or F(t) leaves the bounds (2) or (4) (``strict=True``)."""
 
 
 @dataclass(frozen=True)

@@ -19,7 +19,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from ._validation import as_matrix, as_vector, finite_number, positive_int, require_model
-from .exceptions import ModelTypeError, warn_user
+from .exceptions import ModelTypeError, RealisationWarning, warn_user
 
 __all__ = [
     "ExosystemDisturbance",
@@ -201,15 +201,13 @@ class UncertainDelaySystem(PicklableStateSpace):
         Parameters
         ----------
         sys : control.StateSpace or control.TransferFunction
-            The delay-free nominal model (A, B); a transfer function is realised with
-            :func:`control.ss`. Every state must be measured: C the identity and D zero
-            (the design is full-state feedback). Its name and its input and state names are
-            kept; the outputs are the states, so they carry the states' names (the output
-            names, when only those were given).
+            The delay-free nominal model (A, B), a transfer function realised by
+            :func:`control.ss`. C must be the identity and D zero (full-state feedback). Its
+            name, input and state names are kept (the output names, if only those were given);
+            the outputs are the states.
         **plant
-            The rest of the model, as for the constructor: ``Ad``, ``Dunc``, ``E1``, ``E2``,
-            ``tau_max``, ``tau_rate``, ``tau``, ``F`` (and ``name``, ``inputs``, ``states`` to
-            rename).
+            As for the constructor: ``Ad``, ``Dunc``, ``E1``, ``E2``, ``tau_max``, ``tau_rate``,
+            ``tau``, ``F`` (and ``name``, ``inputs``, ``states`` to rename).
 
         Examples
         --------
@@ -226,9 +224,9 @@ class UncertainDelaySystem(PicklableStateSpace):
         if realised:
             sys = ct.ss(sys)
         if not isinstance(sys, ct.StateSpace) or isinstance(sys, UncertainDelaySystem):
+            kind = type(sys).__name__
             raise ModelTypeError(
-                "sys must be a control.StateSpace or control.TransferFunction; got "
-                f"{type(sys).__name__}"
+                f"sys must be a control.StateSpace or TransferFunction; got {kind}"
             )
         _check_statespace_keywords({"dt": sys.dt}, "from_system", (), "sys")
         n = sys.nstates
@@ -642,15 +640,9 @@ def _checked_delay(
 
 
 def _realisation_warning(message: str) -> None:
-    """The policy for a realised tau or F outside (2), (4): a warning here, where no `strict`
-    is given; :func:`~dobc_control.simulate` raises instead with ``strict=True``."""
-    from .realisation import RealisationWarning  # realisation imports this module
-
-    warn_user(
-        f"{message}; a design for these bounds is not certified for this realisation "
-        "(simulate(..., strict=True) refuses it)",
-        RealisationWarning,
-    )
+    """A tau or F outside (2), (4): warned of here (no `strict`), as simulate does by default."""
+    note = "a design for these bounds is not certified for this realisation"
+    warn_user(f"{message}; {note} (simulate(..., strict=True) refuses it)", RealisationWarning)
 
 
 def _checked_uncertainty(

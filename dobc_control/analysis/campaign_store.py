@@ -19,8 +19,8 @@ array. Readers skip the hidden partial files (names starting with ".").
 On resuming, each batch file's Parquet footer is checked (its row count against the manifest):
 a batch with a file that is empty or unreadable (a disk filled up, a copy cut short), or with a
 summary but no traces, has its files moved aside under hidden names ending ``.broken``, named in
-a :class:`CampaignStoreWarning`, and is run again. The manifest records the output times by their grid (start, stop, count) when they are
-uniform, not time by time.
+a :class:`CampaignStoreWarning`, and is run again. The manifest records the output times by
+their grid (start, stop, count) when they are uniform, not time by time.
 
 The trace files hold the union of the response's outputs and closed-loop states (the plant's
 states once), in float64, so that the traces read back equal the ones computed.
