@@ -167,6 +167,12 @@ def run_case(
         "alpha": None if design.alpha is None else list(design.alpha),
         "scalars": None if design.scalars is None else list(design.scalars),
         "observer_decay": design.observer_decay,
+        # What the certificate covers: delays up to tau_max ("inf": any, Theorem 1) at rates
+        # up to tau_rate (None: any rate), with decay rate and ||K|| bound as asked.
+        "certified_tau_max": design.tau_max,
+        "certified_tau_rate": design.tau_rate,
+        "decay_rate": design.decay_rate,
+        "gain_bound": design.gain_bound,
         "K": design.K.tolist(),
         "L": design.L.tolist(),
         "max_eig": design.max_eig,
@@ -311,6 +317,8 @@ def _analysis_summary(analysis) -> dict[str, Any]:
                 "value": margin.value,
                 "bracket": list(margin.bracket),
                 "solves": margin.solves,
+                # True: the search's upper end was itself certified, the margin is at least it
+                "cap_reached": margin.cap_reached,
             }
     return summary
 
@@ -359,6 +367,17 @@ def _strict_json(value: Any) -> Any:
     return str(value)
 
 
+def _certified_set(report: dict[str, Any]) -> str:
+    """The delays, rates, decay and gain bound a report's certificate covers, in words."""
+    tau_max, rate = report["certified_tau_max"], report["certified_tau_rate"]
+    delays = "any delay" if tau_max is None or np.isinf(tau_max) else f"tau <= {tau_max:g}"
+    rates = "any rate" if rate is None else f"d tau/dt <= {rate:g}"
+    text = f"{delays}, {rates}, decay rate {report['decay_rate']:g}"
+    if report["gain_bound"] is not None:
+        text += f", ||K|| <= {report['gain_bound']:g}"
+    return text
+
+
 def _print_summary(report: dict[str, Any]) -> None:
     lmi = report["lmi"]
     rows = [
@@ -368,6 +387,7 @@ def _print_summary(report: dict[str, Any]) -> None:
             else ("(epsilon, rho)", ", ".join(f"{a:g}" for a in report["scalars"]))
         ),
         (f"max eig of {lmi}", f"{report['max_eig']:+.4f}  (numpy, largest eigenvalue)"),
+        ("certified for", _certified_set(report)),
         (
             "certificate",
             f"satisfies {lmi}" if report["certificate"]["feasible"] else f"VIOLATES {lmi}",
@@ -397,7 +417,11 @@ def _print_summary(report: dict[str, Any]) -> None:
             ("delay_rate_margin", "tau_rate margin of (14)"),
         ):
             if key in analysis:
-                rows.append((label, f"{analysis[key]['value']:.4g}"))
+                margin = analysis[key]
+                value = f"{margin['value']:.4g}"
+                if margin.get("cap_reached"):
+                    value = f">= {value} (the search's cap, certified there: no limit found)"
+                rows.append((label, value))
     if "steady_state_error" in report:
         sse = report["steady_state_error"]
         lo, hi = sse["window_s"]

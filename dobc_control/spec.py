@@ -54,6 +54,7 @@ Format (every table but ``[plant]`` and ``[exosystem]`` is optional)::
 from __future__ import annotations
 
 import math
+import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -61,6 +62,7 @@ from typing import Any
 import numpy as np
 
 from .design import METHODS
+from .exceptions import RealisationWarning
 from .performance import HinfPerformance
 from .profiles import ConstantUncertainty, SinusoidalDelay, diagonal_from_sequences
 from .systems import ExosystemDisturbance, UncertainDelaySystem
@@ -124,7 +126,8 @@ def load_spec(path: str | Path) -> Spec:
         raise SpecError(f"spec: cannot read {path}: {exc.strerror or exc}") from exc
     except UnicodeDecodeError as exc:
         raise SpecError(
-            f"spec: {path} is not a text file (TOML must be UTF-8; byte {exc.start} is not)"
+            f"spec: {path} is not a text file (TOML must be UTF-8; the byte 0x"
+            f"{exc.object[exc.start]:02X} at offset {exc.start} is not)"
         ) from exc
     try:
         document = tomllib.loads(text)
@@ -149,7 +152,10 @@ def parse_spec(document: dict[str, Any]) -> Spec:
             plant_kwargs["F"] = _uncertainty(sim_table["uncertainty"])
     A = _matrix(plant_table, "A", "plant", required=True)
     B = _matrix(plant_table, "B", "plant", required=True)
-    plant = _build("plant", lambda: UncertainDelaySystem(A, B, **plant_kwargs))
+    with warnings.catch_warnings():
+        # A spec has no strict=: a delay or F outside the bounds it states is a spec error.
+        warnings.simplefilter("error", RealisationWarning)
+        plant = _build("plant", lambda: UncertainDelaySystem(A, B, **plant_kwargs))
     exo = _exosystem(_table(document, "exosystem", required=True), plant.ninputs)
     design_table = _table(document, "design") or {}
     _known(design_table, _DESIGN_KEYS, "design")
@@ -158,11 +164,31 @@ def parse_spec(document: dict[str, Any]) -> Spec:
     if performance_table is not None:
         design.update(_performance_kwargs(performance_table, plant, exo))
     simulation = None if sim_table is None else _simulation_kwargs(sim_table)
+    if simulation is not None:
+        _check_sizes(simulation, plant, exo)  # before any solve, not after the design
     if simulation is not None and "d0" in simulation:
         # simulate() takes the exosystem's state: lift d0 by least norm, as for dhat0.
         d0 = simulation.pop("d0")
         simulation["xi0"] = _build("simulation", lambda: exo.state_from_output(d0))
     return Spec(plant=plant, exo=exo, design=design, simulation=simulation)
+
+
+def _check_sizes(simulation: dict, plant: UncertainDelaySystem, exo: ExosystemDisturbance) -> None:
+    """The initial values' lengths against the models: x0 (n), xi0 and xi_hat0 (q), d0 and
+    dhat0 (the disturbance's m)."""
+    sizes = {
+        "x0": (plant.nstates, "the plant's states"),
+        "xi0": (exo.nstates, "the exosystem's states"),
+        "xi_hat0": (exo.nstates, "the exosystem's states"),
+        "d0": (exo.V.shape[0], "the disturbance's outputs"),
+        "dhat0": (exo.V.shape[0], "the disturbance's outputs"),
+    }
+    for key, (size, what) in sizes.items():
+        if key in simulation and simulation[key].size != size:
+            raise SpecError(
+                f"spec: simulation.{key} must have {size} entries ({what}); got "
+                f"{simulation[key].size}"
+            )
 
 
 # -- tables -------------------------------------------------------------------------------------
@@ -241,7 +267,7 @@ def _names(table: dict, key: str, where: str) -> list[str] | None:
 def _build(where: str, make):
     try:
         return make()
-    except ValueError as exc:
+    except (ValueError, RealisationWarning) as exc:  # the warning, when filtered as an error
         raise SpecError(f"spec: [{where}] {exc}") from exc
 
 
@@ -337,6 +363,11 @@ def _design_kwargs(table: dict) -> dict[str, Any]:
     else:
         value = _number(table, "observer_decay", "design")
         if value is not None:
+            if value < 0:
+                raise SpecError(
+                    "spec: design.observer_decay must be 'auto' or a decay rate >= 0; got "
+                    f"{value:g}"
+                )
             kwargs["observer_decay"] = value
     value = _number(table, "bound", "design")
     if value is not None:

@@ -365,3 +365,71 @@ def test_design_command_runs_the_delay_dependent_synthesis(tmp_path, capsys):
     assert main(["design", str(spec), "--out", str(tmp_path / "r"), "--quiet"]) == 0
     report = json.loads((tmp_path / "r" / "report.json").read_text())
     assert report["certificate"]["feasible"]
+
+
+# -- what the trial hit (issue 18, item 8) ---------------------------------------------------
+
+
+@pytest.mark.parametrize(
+    ("extra", "pattern"),
+    [
+        ("x0 = [0.1, 0.0, 0.0]\nxi0 = [0.1]\n", "simulation.x0 must have 2 entries"),
+        ("x0 = [0.1, 0.0]\nxi0 = [0.1, 0.2]\n", "simulation.xi0 must have 1 entries"),
+        ("x0 = [0.1, 0.0]\nd0 = [0.1, 0.2]\n", "simulation.d0 must have 1 entries"),
+        ("x0 = [0.1, 0.0]\nxi0 = [0.1]\ndhat0 = [0.0, 0.0]\n", "simulation.dhat0 must have 1"),
+        ('x0 = [0.1, 0.0]\nxi0 = [0.1]\ndelay = { kind = "constant", value = 2.0 }\n', "tau"),
+    ],
+)
+def test_the_whole_spec_is_checked_before_any_solve(tmp_path, capsys, monkeypatch, extra, pattern):
+    """A wrong x0 length was found only after the design (32 s on the trial's plant)."""
+    import dobc_control.cli as cli
+
+    def no_design(*args, **kwargs):
+        raise AssertionError("dobc_design ran before the spec was checked")
+
+    monkeypatch.setattr(cli, "dobc_design", no_design)
+    spec = tmp_path / "spec.toml"
+    spec.write_text(BASE + "[simulation]\n" + extra)
+    assert main(["design", str(spec), "--out", str(tmp_path / "out"), "--quiet"]) == 2
+    err = _one_line_error(capsys, pattern)
+    assert err.startswith("dobc-control: error: spec:")
+
+
+def test_a_latin1_spec_names_the_byte_and_its_offset(tmp_path, capsys):
+    spec = tmp_path / "spec.toml"
+    text = BASE.replace("[plant]", "# caf\u00e9\n[plant]")
+    spec.write_bytes(text.encode("latin-1"))
+    offset = text.index("\u00e9")
+    assert main(["design", str(spec), "--quiet"]) == 2
+    _one_line_error(capsys, f"the byte 0xE9 at offset {offset} is not")
+
+
+def test_a_negative_observer_decay_names_the_spec_field(tmp_path, capsys):
+    spec = tmp_path / "spec.toml"
+    spec.write_text(BASE + "[design]\nobserver_decay = -0.5\n")
+    assert main(["design", str(spec), "--out", str(tmp_path / "out"), "--quiet"]) == 2
+    _one_line_error(capsys, "spec: design.observer_decay must be 'auto' or a decay rate >= 0")
+
+
+def test_report_holds_what_is_certified_and_says_when_a_margin_is_the_cap(tmp_path, capsys):
+    """A stable plant with a small uncertainty: (14) still holds at 100 times it, the
+    search's cap s_max = 100 (so that margin is the cap, and says so), while the rate margin
+    stops below 1, which (2) excludes."""
+    spec = tmp_path / "spec.toml"
+    spec.write_text(
+        BASE.replace("tau_rate = 0.5", "tau_rate = 0.5\nDunc = [[1], [0]]\nE1 = [[0.01, 0]]")
+        + "[design]\nalpha = [1, 1, 1, 1]\nobserver_decay = 0.0\ngain_bound = 50.0\n"
+    )
+    assert main(["design", str(spec), "--out", str(tmp_path / "r"), "--quiet"]) == 0
+    report = json.loads((tmp_path / "r" / "report.json").read_text())
+    assert report["certified_tau_max"] == "inf"  # Theorem 1 is delay-independent
+    assert report["certified_tau_rate"] == 0.5
+    assert report["decay_rate"] == 0.0 and report["gain_bound"] == 50.0
+    shown = capsys.readouterr().out
+    assert "any delay, d tau/dt <= 0.5, decay rate 0, ||K|| <= 50" in shown
+    scale, rate = (report["analysis"][k] for k in ("uncertainty_margin", "delay_rate_margin"))
+    assert scale["cap_reached"] and scale["value"] == 100.0 and scale["bracket"][1] == "inf"
+    assert "uncertainty scale margin of (14)  >= 100 (the search's cap" in shown
+    assert not rate["cap_reached"] and rate["value"] < 1.0
+    line = next(row for row in shown.splitlines() if row.startswith("tau_rate margin"))
+    assert "cap" not in line
