@@ -4,7 +4,10 @@ Each function takes the response of :func:`~dobc_control.simulate` (a
 :class:`control.TimeResponseData`) and returns a pyplot Figure (so notebooks show it and
 ``plt.close`` frees it); nothing is saved here. :func:`plot_response` (also ``resp.plot()``) is
 the overview: one panel for the states, one per channel for d with its estimate, one for the
-control.
+control, and one each for the performance output z and the input w when the run has them.
+Given python-control's keywords (``plot_inputs``, ``plot_outputs``, ``overlay_signals``, ...),
+``resp.plot`` draws python-control's :func:`control.time_response_plot` instead, of the view
+:func:`time_response_view` (the control u, and w, as inputs; the rest as outputs).
 """
 
 from __future__ import annotations
@@ -16,10 +19,17 @@ import matplotlib.pyplot as plt
 import numpy as np
 from matplotlib.figure import Figure
 
-__all__ = ["plot_compensation", "plot_disturbance_estimate", "plot_response", "plot_states"]
+__all__ = [
+    "plot_compensation",
+    "plot_disturbance_estimate",
+    "plot_response",
+    "plot_states",
+    "time_response_view",
+]
 
 _SIZE = (7.0, 4.5)
-_GROUPS = ("x", "d", "u")
+_GROUPS = ("x", "d", "u", "z", "w")
+_YLABELS = {"u": "control", "z": "performance z", "w": "input w"}
 
 
 def _series(resp: ct.TimeResponseData, label: str) -> np.ndarray:
@@ -44,18 +54,23 @@ def plot_response(
     ----------
     resp : control.TimeResponseData
         From :func:`~dobc_control.simulate`.
-    groups : sequence of {"x", "d", "u"}, optional
-        The panels to draw, in order (default all three; "d" gives one panel per channel).
+    groups : sequence of {"x", "d", "u", "z", "w"}, optional
+        The panels to draw, in order (default x, d, u, and z and w when the response has them,
+        a run with an input w; "d" gives one panel per channel).
     units : sequence of str, optional
         Units of the states, for their legend.
     title : str, optional
         The figure's title (default the response's).
     """
-    groups = list(_GROUPS if groups is None else groups)
-    unknown = [g for g in groups if g not in _GROUPS]
-    if unknown or not groups:
-        raise ValueError(f"groups must be some of {', '.join(map(repr, _GROUPS))}; got {groups!r}")
     signals = _signal_groups(resp)
+    present = [g for g in _GROUPS if g in ("x", "d", "u") or signals.get(g)]
+    groups = list(present if groups is None else groups)
+    unknown = [g for g in groups if g not in present]
+    if unknown or not groups:
+        raise ValueError(
+            f"groups must be some of {', '.join(map(repr, present))} (the response's); got "
+            f"{groups!r}"
+        )
     if units is not None and len(units) != len(signals["x"]):
         raise ValueError(
             f"units must give one unit per state ({len(signals['x'])}); got {len(units)}"
@@ -73,8 +88,8 @@ def plot_response(
                 panels.append([(d, "-", d), (d_hat, "--", d_hat)])
                 ylabels.append("disturbance")
         else:
-            panels.append([(s, "-", s) for s in signals["u"]])
-            ylabels.append("control")
+            panels.append([(s, "-", s) for s in signals[group]])
+            ylabels.append(_YLABELS[group])
     fig = plt.figure(figsize=(7.0, 1.2 + 1.9 * len(panels)), layout="constrained")
     axes = fig.subplots(len(panels), 1, sharex=True, squeeze=False)[:, 0]
     for ax, lines, ylabel in zip(axes, panels, ylabels, strict=True):
@@ -86,6 +101,28 @@ def plot_response(
     axes[-1].set_xlabel("time t [s]")
     fig.suptitle(title or getattr(resp, "title", None) or "Closed-loop response")
     return fig
+
+
+def time_response_view(resp: ct.TimeResponseData) -> ct.TimeResponseData:
+    """The response as python-control's plots read a plant's: the control u (and w, in a run
+    with an input w) as its inputs, every other row (x, d, d_hat, z) as its outputs."""
+    groups = _signal_groups(resp)
+    labels = list(resp.output_labels)
+    inputs = [*groups["u"], *groups.get("w", [])]
+    outputs = [s for s in labels if s not in inputs]
+    rows = np.asarray(resp.outputs)
+    return ct.TimeResponseData(
+        resp.time,
+        rows[[labels.index(s) for s in outputs]],
+        resp.states,
+        rows[[labels.index(s) for s in inputs]],
+        output_labels=outputs,
+        input_labels=inputs,
+        state_labels=list(resp.state_labels),
+        title=getattr(resp, "title", None),
+        sysname=getattr(resp, "sysname", None),
+        issiso=False,
+    )
 
 
 def plot_states(

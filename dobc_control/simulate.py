@@ -700,24 +700,42 @@ class ClosedLoopResponse(ct.TimeResponseData):
         self.signal_groups = {key: list(names) for key, names in signal_groups.items()}
         """Output names by signal: ``x`` (plant states), ``d``, ``d_hat``, ``u`` (control)."""
 
-    def signal(self, group: str) -> NDArray:
-        """The rows of one signal group (``"x"``, ``"d"``, ``"d_hat"`` or ``"u"``), (k, T)."""
-        if group not in self.signal_groups:
+    def signal(self, name: str | Sequence[str]) -> NDArray:
+        """A signal's row by name (``"theta"``, ``"d_hat[0]"``, a state such as ``"sigma[1]"``),
+        shape (T,); a group's rows (``"x"``, ``"d"``, ``"d_hat"``, ``"u"``, ``"z"``, ``"w"``)
+        or a list of names, shape (k, T)."""
+        if not isinstance(name, str):
+            return np.stack([self.signal(item) for item in name])
+        if name in self.signal_groups:
+            return self.signal(self.signal_groups[name])
+        for labels, values in (
+            (self.output_labels, self.outputs),
+            (self.state_labels, self.states),
+        ):
+            if name in labels:
+                return np.asarray(values)[list(labels).index(name)]
+        raise ValueError(
+            f"name must be a signal ({', '.join(self.output_labels)}), a closed-loop state or "
+            f"a group ({', '.join(self.signal_groups)}); got {name!r}"
+        )
+
+    def plot(self, *fmt: str, groups: Sequence[str] | None = None, **kwargs: Any):
+        """The grouped figure of :func:`~dobc_control.plot_response` (one panel per group,
+        z and w included when present; `groups`, ``units``, ``title``). Given python-control's
+        arguments (a format, ``plot_inputs``, ``plot_outputs``, ``overlay_signals``, ``ax``,
+        ...), :func:`control.time_response_plot` of
+        :func:`~dobc_control.plotting.time_response_view` (u and w as inputs) instead."""
+        from .plotting import plot_response, time_response_view
+
+        own = {key: kwargs.pop(key) for key in ("units", "title") if key in kwargs}
+        if not fmt and not kwargs:
+            return plot_response(self, groups=groups, **own)
+        if groups is not None or "units" in own:
             raise ValueError(
-                f"group must be one of {', '.join(map(repr, self.signal_groups))}; got {group!r}"
+                "groups and units are the grouped figure's; python-control's "
+                f"arguments ({', '.join(kwargs) or 'a format'}) draw its own plot"
             )
-        rows = [self.output_labels.index(name) for name in self.signal_groups[group]]
-        return np.asarray(self.outputs)[rows]
-
-    def plot(self, *, groups: Sequence[str] | None = None, **kwargs: Any):
-        """The grouped figure of :func:`~dobc_control.plot_response` (one panel per group).
-
-        For python-control's own one-panel-per-row plot, call
-        ``control.time_response_plot(resp)``.
-        """
-        from .plotting import plot_response
-
-        return plot_response(self, groups=groups, **kwargs)
+        return ct.time_response_plot(time_response_view(self), *fmt, **own, **kwargs)
 
     def __repr__(self) -> str:
         counts = ", ".join(f"{key}: {len(names)}" for key, names in self.signal_groups.items())

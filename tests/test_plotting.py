@@ -71,3 +71,64 @@ def test_figures_find_the_states_when_inputs_are_named(resp):
     fig = plot_states(resp)
     assert set(_lines(fig.axes[0])) == set(fighter.STATE_NAMES)
     assert len(plot_compensation(resp, resp).axes) == 3
+
+
+# -- python-control's habits (issue 18, item 9) ----------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def resp_w():
+    """The fighter with an unmodelled w(t) through Bw (the first state), measured by z = x[0]."""
+    plant, exo = fighter.plant(), fighter.exosystem()
+    design = dc.ControllerObserver.from_gains(plant, exo, fighter.K_PRINTED, fighter.L_PRINTED)
+    channel = dc.HinfPerformance(Bw=[[1.0], [0.0], [0.0]], Cz=[[1.0, 0.0, 0.0]])
+    return dc.simulate(
+        plant,
+        exo,
+        design,
+        2.0,
+        x0=fighter.X0,
+        xi0=fighter.XI0,
+        performance=channel,
+        w=lambda t: [np.sin(t)],
+    )
+
+
+def test_the_grouped_plot_draws_z_and_w_when_present(resp, resp_w):
+    fig = resp_w.plot()
+    assert len(fig.axes) == 6  # x; d[0]; d[1]; u; z; w
+    np.testing.assert_array_equal(_lines(fig.axes[4])["z[0]"], resp_w.signal("z[0]"))
+    np.testing.assert_allclose(_lines(fig.axes[5])["w[0]"], np.sin(resp_w.time))
+    assert len(resp_w.plot(groups=["z", "w"]).axes) == 2
+    with pytest.raises(ValueError, match=r"groups must be some of 'x', 'd', 'u' \(the"):
+        resp.plot(groups=["z"])  # a run without w has no z to draw
+
+
+def test_plot_takes_python_control_keywords(resp, resp_w):
+    """python-control's keywords draw its plot, of u (and w) as inputs and the rest as outputs:
+    9 rows = 7 outputs (3 states, d, d_hat) + 2 inputs."""
+    both = resp.plot(plot_inputs=True)
+    assert isinstance(both, ct.ControlPlot) and both.axes.shape == (9, 1)
+    outputs_only = resp.plot(plot_inputs=False)
+    assert outputs_only.axes.shape == (7, 1)
+    assert resp.plot(plot_outputs=False).axes.shape == (2, 1)  # the control u only
+    assert resp.plot(overlay_signals=True).axes.shape == (2, 1)  # outputs; inputs
+    assert resp_w.plot(plot_outputs=False).axes.shape == (3, 1)  # u and w
+    # The drawn rows are the response's, by name.
+    drawn = outputs_only.axes[0, 0].get_lines()[0].get_ydata()
+    np.testing.assert_array_equal(drawn, resp.signal("theta"))
+    with pytest.raises(ValueError, match=r"groups and units are the grouped figure's"):
+        resp.plot(groups=["x"], plot_inputs=False)
+
+
+def test_signal_takes_names_groups_and_lists(resp):
+    x = resp.signal("x")
+    assert x.shape == (3, resp.time.size)
+    np.testing.assert_array_equal(resp.signal("theta"), x[0])
+    np.testing.assert_array_equal(resp.signal(["d_hat[1]", "theta"])[1], x[0])
+    row = resp.output_labels.index("delta_z2")
+    np.testing.assert_array_equal(resp.signal("delta_z2"), resp.outputs[row])
+    state = resp.state_labels[-1]  # an observer state: a closed-loop state, not an output
+    np.testing.assert_array_equal(resp.signal(state), resp.states[-1])
+    with pytest.raises(ValueError, match=r"name must be a signal \(theta, .*got 'y\[0\]'"):
+        resp.signal("y[0]")
