@@ -16,6 +16,7 @@ import warnings as _warnings
 from . import dde, design, lmi  # noqa: F401  (the subpackages, as dc.lmi.FAMILIES)
 from .analysis import (
     Campaign,
+    CampaignStoreWarning,
     DelayStabilityResult,
     DesignAnalysis,
     HarmonicSteadyState,
@@ -46,7 +47,7 @@ from .analysis import (
 )
 from .design import ControllerObserver, dobc_design, verify_certificate
 from .exceptions import DesignError, InfeasibleLMIError, SlowObserverWarning
-from .performance import HinfPerformance
+from .performance import HinfPerformance, InactiveChannelWarning
 from .plotting import plot_response
 from .realisation import RealisationError, RealisationWarning
 from .simulate import ClosedLoopResponse, simulate
@@ -56,6 +57,7 @@ __version__ = "0.1.0"
 
 __all__ = [
     "Campaign",
+    "CampaignStoreWarning",
     "ClosedLoopResponse",
     "ControllerObserver",
     "DelayStabilityResult",
@@ -65,6 +67,7 @@ __all__ = [
     "ExosystemWarning",
     "HarmonicSteadyState",
     "HinfPerformance",
+    "InactiveChannelWarning",
     "InfeasibleLMIError",
     "MarginResult",
     "MonteCarloResponse",
@@ -103,8 +106,8 @@ __all__ = [
 
 #: Names that moved out of this namespace: name -> the module that holds them now.
 _MOVED = {
-    "CertificateReport": "dobc_control.lmi.theorem1",
-    "DelayDependentReport": "dobc_control.lmi.delay_dependent",
+    "CertificateReport": "dobc_control.lmi.theorem1.model",
+    "DelayDependentReport": "dobc_control.lmi.stability.model",
     "DDEResult": "dobc_control.dde",
     "LinearRHS": "dobc_control.dde",
     "solve_dde": "dobc_control.dde",

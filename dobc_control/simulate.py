@@ -439,10 +439,13 @@ def simulate(
         Tolerances of the DDE stepper.
     strict : bool
         How a realised tau(t) or F(t) outside the bounds (2), (4) is reported: a
-        :class:`~dobc_control.RealisationWarning` by default, a
-        :class:`~dobc_control.RealisationError` when True. Both profiles are
-        checked over all of [0, T] on a grid no coarser than the output grid nor 0.05 s
-        (:class:`~dobc_control.RealisationChecker`).
+        :class:`~dobc_control.RealisationWarning` by default (and the run goes on, a delay
+        beyond ``plant.tau_max`` included), a :class:`~dobc_control.RealisationError` when
+        True. The bounds are the plant's and, tighter where they are, the design's certified
+        ``design.tau_max`` and ``design.tau_rate`` (a delay-dependent design covers only its
+        h). Both profiles are checked over all of [0, T] on a grid no coarser than the output
+        grid nor 0.05 s (:class:`~dobc_control.RealisationChecker`). A negative delay is
+        always a :class:`~dobc_control.RealisationError`.
     method : {"auto", "TSIT5", "RK45", "RK23", "RADAU"}
         The stepper's method (see :func:`~dobc_control.dde.solve_dde`). ``"auto"`` (default)
         takes the implicit Radau IIA for stiff loops (high-gain designs whose fastest
@@ -491,7 +494,7 @@ def simulate(
         channel = design.performance if performance is None else performance.for_models(plant, exo)
         w_input = PerformanceInput.checked(w, channel)
         loop, input_signal = _with_input_w(loop, d_signal, w_input)
-    checker = RealisationChecker(plant, strict=strict)
+    checker = RealisationChecker(plant, strict=strict, design=design)
     if checker.needed:
         check_span(checker, T, _realisation_spacing(T, t_eval), t_eval)
     sol = solve_dde(
@@ -503,9 +506,18 @@ def simulate(
         rtol=rtol,
         atol=atol,
         t_eval=t_eval,
-        **({"tau_max": plant.tau_max} if callable(plant.tau) else {}),
+        **({"tau_max": _history_span(plant, checker)} if callable(plant.tau) else {}),
     )
     return _response(loop, sol, d_signal, plant, design, w_input)
+
+
+def _history_span(plant: UncertainDelaySystem, checker: RealisationChecker) -> float:
+    """The span of history the stepper keeps: the plant's tau_max, or more when the realised
+    delay (warned about, not refused: ``strict=False``) goes beyond it. The margin covers the
+    delay's growth between the checker's sample times (at most 0.05 s apart)."""
+    if checker.tau_peak <= plant.tau_max:
+        return plant.tau_max
+    return 1.1 * checker.tau_peak + 0.05
 
 
 def _checked_horizon(T: Any) -> float:
@@ -688,24 +700,42 @@ class ClosedLoopResponse(ct.TimeResponseData):
         self.signal_groups = {key: list(names) for key, names in signal_groups.items()}
         """Output names by signal: ``x`` (plant states), ``d``, ``d_hat``, ``u`` (control)."""
 
-    def signal(self, group: str) -> NDArray:
-        """The rows of one signal group (``"x"``, ``"d"``, ``"d_hat"`` or ``"u"``), (k, T)."""
-        if group not in self.signal_groups:
+    def signal(self, name: str | Sequence[str]) -> NDArray:
+        """A signal's row by name (``"theta"``, ``"d_hat[0]"``, a state such as ``"sigma[1]"``),
+        shape (T,); a group's rows (``"x"``, ``"d"``, ``"d_hat"``, ``"u"``, ``"z"``, ``"w"``)
+        or a list of names, shape (k, T)."""
+        if not isinstance(name, str):
+            return np.stack([self.signal(item) for item in name])
+        if name in self.signal_groups:
+            return self.signal(self.signal_groups[name])
+        for labels, values in (
+            (self.output_labels, self.outputs),
+            (self.state_labels, self.states),
+        ):
+            if name in labels:
+                return np.asarray(values)[list(labels).index(name)]
+        raise ValueError(
+            f"name must be a signal ({', '.join(self.output_labels)}), a closed-loop state or "
+            f"a group ({', '.join(self.signal_groups)}); got {name!r}"
+        )
+
+    def plot(self, *fmt: str, groups: Sequence[str] | None = None, **kwargs: Any):
+        """The grouped figure of :func:`~dobc_control.plot_response` (one panel per group,
+        z and w included when present; `groups`, ``units``, ``title``). Given python-control's
+        arguments (a format, ``plot_inputs``, ``plot_outputs``, ``overlay_signals``, ``ax``,
+        ...), :func:`control.time_response_plot` of
+        :func:`~dobc_control.plotting.time_response_view` (u and w as inputs) instead."""
+        from .plotting import plot_response, time_response_view
+
+        own = {key: kwargs.pop(key) for key in ("units", "title") if key in kwargs}
+        if not fmt and not kwargs:
+            return plot_response(self, groups=groups, **own)
+        if groups is not None or "units" in own:
             raise ValueError(
-                f"group must be one of {', '.join(map(repr, self.signal_groups))}; got {group!r}"
+                "groups and units are the grouped figure's; python-control's "
+                f"arguments ({', '.join(kwargs) or 'a format'}) draw its own plot"
             )
-        rows = [self.output_labels.index(name) for name in self.signal_groups[group]]
-        return np.asarray(self.outputs)[rows]
-
-    def plot(self, *, groups: Sequence[str] | None = None, **kwargs: Any):
-        """The grouped figure of :func:`~dobc_control.plot_response` (one panel per group).
-
-        For python-control's own one-panel-per-row plot, call
-        ``control.time_response_plot(resp)``.
-        """
-        from .plotting import plot_response
-
-        return plot_response(self, groups=groups, **kwargs)
+        return ct.time_response_plot(time_response_view(self), *fmt, **own, **kwargs)
 
     def __repr__(self) -> str:
         counts = ", ".join(f"{key}: {len(names)}" for key, names in self.signal_groups.items())

@@ -19,7 +19,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from ._validation import as_matrix, as_vector, finite_number, positive_int, require_model
-from .exceptions import warn_user
+from .exceptions import ModelTypeError, RealisationWarning, warn_user
 
 __all__ = [
     "ExosystemDisturbance",
@@ -130,10 +130,15 @@ class UncertainDelaySystem(PicklableStateSpace):
         Upper bound :math:`\tau_D` on the delay's rate, :math:`0 \le \tau_D < 1` (2).
     tau : float or callable, optional
         The true delay used in simulation: a constant or a function ``tau(t)``. Default: the
-        constant ``tau_max``. A callable is checked on a sample of [0, 20] against (2).
+        constant ``tau_max``. A callable is checked on a sample of [0, 20] against (2). A delay
+        outside [0, tau_max] or faster than tau_rate is accepted with a
+        :class:`~dobc_control.RealisationWarning` (the policy of
+        :mod:`~dobc_control.realisation`: :func:`~dobc_control.simulate` raises for it with
+        ``strict=True``); a negative delay is a ValueError.
     F : callable, optional
         The uncertainty realisation ``F(t)``, shape (p, r), used in simulation; default zero. It
-        is checked on a sample of [0, 20] against (4), :math:`\|F(t)\|_2 \le 1`.
+        is checked on a sample of [0, 20] against (4), :math:`\|F(t)\|_2 \le 1`, by the same
+        policy (a warning).
     name, inputs, outputs, states : optional
         As for :class:`control.StateSpace`; `outputs` default to the state names. The input
         names (default ``u[j]``) name the control everywhere: the controller's outputs, the
@@ -186,6 +191,61 @@ class UncertainDelaySystem(PicklableStateSpace):
         if kwargs.get("outputs") is None:
             kwargs["outputs"] = kwargs.get("states") or [f"x[{i}]" for i in range(n)]
         super().__init__(A, B, C, D, **kwargs)
+
+    @classmethod
+    def from_system(
+        cls, sys: ct.StateSpace | ct.TransferFunction, **plant: Any
+    ) -> UncertainDelaySystem:
+        """The plant (1)-(4) with the nominal part of a python-control model, its names kept.
+
+        Parameters
+        ----------
+        sys : control.StateSpace or control.TransferFunction
+            The delay-free nominal model (A, B), a transfer function realised by
+            :func:`control.ss`. C must be the identity and D zero (full-state feedback). Its
+            name, input and state names are kept (the output names, if only those were given);
+            the outputs are the states.
+        **plant
+            As for the constructor: ``Ad``, ``Dunc``, ``E1``, ``E2``, ``tau_max``, ``tau_rate``,
+            ``tau``, ``F`` (and ``name``, ``inputs``, ``states`` to rename).
+
+        Examples
+        --------
+        >>> import control as ct
+        >>> import dobc_control as dc
+        >>> motor = ct.ss([[0, 1], [0, -2]], [[0], [1]], [[1, 0], [0, 1]], 0,
+        ...               states=["theta", "omega"], inputs=["v"])
+        >>> plant = dc.UncertainDelaySystem.from_system(
+        ...     motor, Ad=[[0, 0], [0, -0.1]], tau_max=0.2, tau_rate=0.1)
+        >>> plant.state_labels, plant.input_labels, plant.output_labels
+        (['theta', 'omega'], ['v'], ['theta', 'omega'])
+        """
+        realised = isinstance(sys, ct.TransferFunction)
+        if realised:
+            sys = ct.ss(sys)
+        if not isinstance(sys, ct.StateSpace) or isinstance(sys, UncertainDelaySystem):
+            kind = type(sys).__name__
+            raise ModelTypeError(
+                f"sys must be a control.StateSpace or TransferFunction; got {kind}"
+            )
+        _check_statespace_keywords({"dt": sys.dt}, "from_system", (), "sys")
+        n = sys.nstates
+        if sys.C.shape != (n, n) or not np.allclose(sys.C, np.eye(n), rtol=0, atol=0):
+            hint = "write the model with every state measured, ct.ss(A, B, np.eye(n), 0)"
+            if realised:
+                hint = f"a transfer function's realisation measures its output only; {hint}"
+            elif sys.C.shape == (n, n) and np.linalg.matrix_rank(sys.C) == n:
+                hint = "its C is invertible: ct.similarity_transform(sys, sys.C) has C = I"
+            raise ValueError(
+                f"sys must measure every state (C the {n}x{n} identity), as the design is "
+                f"full-state feedback u = K x; got C of shape {sys.C.shape}: {hint}"
+            )
+        states = list(sys.state_labels)
+        default = [f"x[{i}]" for i in range(n)]
+        if states == default and list(sys.output_labels) != [f"y[{i}]" for i in range(n)]:
+            states = list(sys.output_labels)  # with C = I the outputs name the states
+        names = {"name": sys.name, "inputs": list(sys.input_labels), "states": states}
+        return cls(sys.A, sys.B, D=sys.D, **{**names, **plant})
 
     @property
     def has_uncertainty(self) -> bool:
@@ -547,8 +607,10 @@ def _checked_delay(
         return tau_max
     if not callable(tau):
         value = finite_number(tau, "tau")
-        if not 0 <= value <= tau_max + _TOL:
-            raise ValueError(f"tau must lie in [0, tau_max] = [0, {tau_max:g}]; got {value:g}")
+        if value < 0:
+            raise ValueError(f"tau must be >= 0 (a delay; 2); got {value:g}")
+        if value > tau_max + _TOL:
+            _realisation_warning(f"tau = {value:g} lies outside [0, tau_max] = [0, {tau_max:g}]")
         return value
     times = _sample_times()
     try:
@@ -559,18 +621,28 @@ def _checked_delay(
         ) from exc
     if not np.all(np.isfinite(values)):
         raise ValueError("tau(t) must be finite on [0, 20]")
-    if values.min() < -_TOL or values.max() > tau_max + _TOL:
+    if values.min() < -_TOL:
         raise ValueError(
-            f"tau(t) must lie in [0, tau_max] = [0, {tau_max:g}] (2); on [0, 20] it ranges over "
+            f"tau(t) must be >= 0 (a delay; 2); on [0, 20] it reaches {values.min():.6g}"
+        )
+    if values.max() > tau_max + _TOL:
+        _realisation_warning(
+            f"tau(t) leaves [0, tau_max] = [0, {tau_max:g}] (2): on [0, 20] it ranges over "
             f"[{values.min():.6g}, {values.max():.6g}]"
         )
     rate = np.diff(values) / np.diff(times)
     if rate.max() > tau_rate + 1e-3 * max(1.0, tau_rate):
-        raise ValueError(
-            f"the rate of tau(t) must not exceed tau_rate = {tau_rate:g} (2); on [0, 20] it "
-            f"reaches {rate.max():.6g}"
+        _realisation_warning(
+            f"the rate of tau(t) exceeds tau_rate = {tau_rate:g} (2): on [0, 20] it reaches "
+            f"{rate.max():.6g}"
         )
     return tau
+
+
+def _realisation_warning(message: str) -> None:
+    """A tau or F outside (2), (4): warned of here (no `strict`), as simulate does by default."""
+    note = "a design for these bounds is not certified for this realisation"
+    warn_user(f"{message}; {note} (simulate(..., strict=True) refuses it)", RealisationWarning)
 
 
 def _checked_uncertainty(
@@ -597,9 +669,9 @@ def _checked_uncertainty(
     norms = np.linalg.norm(values, ord=2, axis=(1, 2))
     if norms.max() > 1 + 1e-9:
         worst = times[np.argmax(norms)]
-        raise ValueError(
-            f"F(t) must satisfy F(t)' F(t) <= I (4), i.e. spectral norm <= 1; at t = {worst:g} "
-            f"its norm is {norms.max():.6g}"
+        _realisation_warning(
+            f"F(t) leaves F(t)' F(t) <= I (4), i.e. spectral norm <= 1: at t = {worst:g} its "
+            f"norm is {norms.max():.6g}"
         )
     return F
 

@@ -15,12 +15,12 @@ import pytest
 import dobc_control as dc
 from dobc_control.examples import bounded_delay, fighter
 from dobc_control.lmi.core.data import Theorem1Data
-from dobc_control.lmi.delay_dependent.model import DD_UNKNOWNS, build_delay_dependent_problem
+from dobc_control.lmi.core.solve import solve_problem
 from dobc_control.lmi.delay_dependent.check import (
     check_delay_dependent_certificate,
     delay_dependent_matrix,
 )
-from dobc_control.lmi.core.solve import solve_problem
+from dobc_control.lmi.delay_dependent.model import DD_UNKNOWNS, build_delay_dependent_problem
 
 
 def classic_models(tau_max=1.0, tau_rate=0.2, tau=None):

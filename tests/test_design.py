@@ -9,8 +9,8 @@ import pytest
 
 import dobc_control as dc
 from dobc_control.examples import fighter
-from dobc_control.lmi.theorem1.check import lmi14_matrix
 from dobc_control.lmi.core.data import Theorem1Data
+from dobc_control.lmi.theorem1.check import lmi14_matrix
 from dobc_control.lmi.theorem1.model import build_theorem1_problem
 
 

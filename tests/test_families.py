@@ -222,7 +222,6 @@ def test_a_class_that_is_not_a_family_is_named_with_what_it_lacks():
             r"alpha=\(1, 1, 1, 1\) needs method='theorem1': the LMI family 'delay-dependent'",
         ),
         ({"scalars": (1.0, 1.0)}, r"scalars=\(1.0, 1.0\) needs method='delay-dependent'"),
-        ({"unknown_rate": "yes"}, "unknown_rate must be True or False"),
     ],
 )
 def test_an_option_the_family_does_not_use_is_refused(kwargs, match):

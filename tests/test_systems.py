@@ -8,6 +8,7 @@ import pytest
 
 import dobc_control as dc
 from dobc_control.examples import fighter
+from dobc_control.exceptions import ModelTypeError
 
 
 def _plant(**overrides):
@@ -59,11 +60,7 @@ def test_printed_e1_shape_is_refused_naming_e1_and_e2():
         ({"tau_rate": 1.0}, r"tau_rate must satisfy 0 <= tau_rate < 1"),
         ({"tau_rate": -0.1}, r"tau_rate must satisfy"),
         ({"tau_max": "big"}, r"tau_max must be a number"),
-        ({"tau": 1.5}, r"tau must lie in \[0, tau_max\]"),
-        ({"tau": lambda t: 0.5 + 0.6 * np.sin(t)}, r"tau\(t\) must lie in \[0, tau_max\]"),
-        ({"tau": lambda t: 0.5 + 0.5 * np.sin(2 * t)}, r"rate of tau\(t\) must not exceed"),
         ({"F": lambda t: np.eye(3)[:2]}, r"F\(t\) must return a \(3, 3\) matrix"),
-        ({"F": lambda t: 1.1 * np.eye(3)}, r"spectral norm <= 1"),
         ({"F": np.eye(3)}, r"F must be a callable"),
         ({"Dunc": None}, r"E1 and E2 need Dunc"),
         ({"E1": None, "E2": None}, r"Dunc needs E1 or E2"),
@@ -72,6 +69,29 @@ def test_printed_e1_shape_is_refused_naming_e1_and_e2():
 def test_plant_validation_messages(overrides, pattern):
     with pytest.raises(ValueError, match=pattern):
         _plant(**overrides)
+
+
+@pytest.mark.parametrize(
+    ("overrides", "pattern"),
+    [
+        ({"tau": 1.5}, r"tau = 1.5 lies outside \[0, tau_max\]"),
+        ({"tau": lambda t: 0.7 + 0.4 * np.sin(t)}, r"tau\(t\) leaves \[0, tau_max\]"),
+        ({"tau": lambda t: 0.5 + 0.5 * np.sin(2 * t)}, r"rate of tau\(t\) exceeds tau_rate"),
+        ({"F": lambda t: 1.1 * np.eye(3)}, r"spectral norm <= 1"),
+    ],
+)
+def test_realisations_outside_the_bounds_are_warned_about(overrides, pattern):
+    """One policy for tau(t) and F(t) outside (2), (4): a RealisationWarning (simulate raises
+    with strict=True), never a refusal that strict cannot reach."""
+    with pytest.warns(dc.RealisationWarning, match=pattern):
+        _plant(**overrides)
+
+
+def test_a_negative_delay_is_refused():
+    with pytest.raises(ValueError, match=r"tau must be >= 0"):
+        _plant(tau=-0.5)
+    with pytest.raises(ValueError, match=r"tau\(t\) must be >= 0"):
+        _plant(tau=lambda t: np.sin(t))
 
 
 def test_plant_shape_messages_for_a_and_b():
@@ -267,3 +287,76 @@ def test_rich_displays_do_not_raise():
         assert system._repr_latex_() is None and system._repr_markdown_() is None
         page = system._repr_html_()
         assert page.startswith("<p><b>") and "&lt;" in page and "W =" in str(exo)
+
+
+# -- a plant from a python-control model (issue 18, item 7) ----------------------------------
+
+
+def test_from_system_keeps_the_model_and_its_names():
+    motor = ct.ss(
+        [[0.0, 1.0], [0.0, -2.0]],
+        [[0.0], [1.0]],
+        np.eye(2),
+        0,
+        states=["theta", "omega"],
+        inputs=["v"],
+        name="motor",
+    )
+    plant = dc.UncertainDelaySystem.from_system(
+        motor,
+        Ad=[[0.0, 0.0], [0.0, -0.1]],
+        tau_max=0.2,
+        tau_rate=0.1,
+        Dunc=[[0.0], [1.0]],
+        E1=[[0.0, 0.5]],
+    )
+    np.testing.assert_array_equal(plant.A, motor.A)
+    np.testing.assert_array_equal(plant.B, motor.B)
+    assert (plant.name, plant.input_labels, plant.state_labels) == (
+        "motor",
+        ["v"],
+        motor.state_labels,
+    )
+    assert plant.output_labels == ["theta", "omega"]  # the outputs are the states
+    assert (plant.tau_max, plant.tau_rate) == (0.2, 0.1) and plant.has_uncertainty
+    named_outputs = ct.ss(motor.A, motor.B, np.eye(2), 0, outputs=["theta", "omega"])
+    assert dc.UncertainDelaySystem.from_system(named_outputs).state_labels == ["theta", "omega"]
+
+
+def test_from_system_realises_a_first_order_transfer_function():
+    """1/(s + 2): the realisation x' = -2 x + u, y = x measures its one state."""
+    tf = ct.tf([1.0], [1.0, 2.0], inputs="u", outputs="level")
+    plant = dc.UncertainDelaySystem.from_system(tf, tau_max=1.0)
+    assert plant.state_labels == ["level"]
+    # The same pole and DC gain as the transfer function: an independent check of the realisation.
+    np.testing.assert_allclose(np.linalg.eigvals(plant.A), [-2.0])
+    np.testing.assert_allclose(ct.dcgain(plant), ct.dcgain(tf))
+
+
+@pytest.mark.parametrize(
+    ("sys", "pattern"),
+    [
+        (ct.tf([1.0], [1.0, 2.0, 3.0]), r"transfer function's realisation measures its output"),
+        (
+            ct.ss([[0.0, 1.0], [-1.0, -1.0]], [[0.0], [1.0]], [[0.0, 1.0], [1.0, 0.0]], 0),
+            r"ct\.similarity_transform\(sys, sys\.C\) has C = I",
+        ),
+        (ct.ss([[-1.0]], [[1.0]], [[1.0]], [[1.0]]), r"D must be zero"),
+        (ct.ss([[-1.0]], [[1.0]], [[1.0]], 0, dt=0.1), r"sys must be continuous-time"),
+    ],
+)
+def test_from_system_refuses_what_is_no_full_state_model(sys, pattern):
+    with pytest.raises(ValueError, match=pattern):
+        dc.UncertainDelaySystem.from_system(sys, tau_max=1.0)
+
+
+def test_from_system_takes_only_python_control_models():
+    with pytest.raises(ModelTypeError, match=r"sys must be a control\.StateSpace"):
+        dc.UncertainDelaySystem.from_system(np.eye(2))
+
+
+def test_dobc_design_of_a_statespace_points_to_from_system():
+    """The docstring said a StateSpace was accepted; the refusal now names the way that is."""
+    sys = ct.ss([[-1.0]], [[1.0]], [[1.0]], 0)
+    with pytest.raises(ModelTypeError, match=r"UncertainDelaySystem\.from_system\(sys"):
+        dc.dobc_design(sys, dc.ExosystemDisturbance.constant())

@@ -16,7 +16,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from .._validation import require_model
+from .._validation import checked_flag, require_model
 from ..design import ControllerObserver
 from ..systems import ExosystemDisturbance, UncertainDelaySystem
 from .robustness import MarginResult, delay_rate_margin, uncertainty_margin
@@ -103,6 +103,8 @@ def analyse_design(
     DesignAnalysis
     """
     require_model(design, ControllerObserver, "design")
+    if checked_flag(robustness, "robustness"):
+        _check_margins_apply(design)  # before the roots: refuse at once, not after seconds
     tau = plant.tau_max if tau is None else float(tau)
     A_cl = plant.A + plant.B @ design.K
     roots = rightmost_roots(A_cl, plant.Ad, tau, k=k)
@@ -139,3 +141,18 @@ def _progress_bar(total: int) -> Any:
     except ImportError:
         return None
     return tqdm(total=total, desc="margins of (14)", unit="margin", leave=False, disable=None)
+
+
+def _check_margins_apply(design: ControllerObserver) -> None:
+    """The margins bisect (14) at ``design.alpha``: refuse a design that has none."""
+    if design.alpha is None and design.scalars is not None:
+        raise ValueError(
+            "robustness=True bisects Theorem 1's LMI (14) at design.alpha, and this design is "
+            "delay-dependent (LMI (S11), no alpha): for its margin use "
+            "dc.max_delay(plant, exo, ...), the largest tau_max (S11) certifies"
+        )
+    if design.alpha is None:
+        raise ValueError(
+            "robustness=True needs a Theorem 1 design from dobc_design (with alpha); this "
+            "design carries no alpha (gains given by hand?)"
+        )

@@ -14,7 +14,7 @@ from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
-from .._validation import finite_number, positive_number
+from .._validation import checked_flag, finite_number, positive_number
 from ..lmi import FAMILIES, FamilyOptions, get_family
 from ..lmi.core.size import DEFAULT_MEMORY_LIMIT
 from ..performance import HinfPerformance
@@ -247,9 +247,8 @@ def _performance(performance: Any, gamma: Any) -> dict[str, Any]:
 
 
 def _flag(value: Any, name: str) -> bool:
-    if not isinstance(value, bool):
-        raise ValueError(f"{name} must be True or False; got {value!r}")
-    return value
+    """A bool, never a truthy string or number (a TypeError naming the argument)."""
+    return checked_flag(value, name)
 
 
 def _solver_name(solver: Any) -> str:

@@ -86,8 +86,9 @@ def dobc_design(
     ----------
     plant : UncertainDelaySystem or array_like
         The plant (1)-(4), or its A matrix (then `exo` is B and `args` are Ad, W, V). A
-        :class:`control.StateSpace` ``sys`` becomes one with
-        ``UncertainDelaySystem(sys.A, sys.B, Ad=..., tau_max=..., tau_rate=...)``.
+        :class:`control.StateSpace` or :class:`control.TransferFunction` ``sys`` is not taken
+        as it stands (it has no Ad, no delay bounds): make the plant with
+        ``UncertainDelaySystem.from_system(sys, Ad=..., tau_max=..., tau_rate=...)``.
     exo : ExosystemDisturbance or array_like
         The exosystem (6), or B in the raw-matrix form.
     *args : array_like
@@ -340,7 +341,9 @@ def _bordered_stage(
     check = functools.partial(_check_observer_decay, lambda _: solution.report, family.data, decay)
     info = {**solution.info, "observer_decay": decay}
     lmi = f"LMI {bordered_name(family)}"
-    return SolvedLMI(solution.certificate, info, check, lmi=lmi, alpha=point)
+    return SolvedLMI(
+        solution.certificate, info, check, lmi=lmi, alpha=point, point_name=family.point_name
+    )
 
 
 def _pair(
@@ -414,6 +417,7 @@ def solve_family(
         options=solving.settings,
         lmi=f"LMI {family.lmi}",
         alpha=point,
+        point_name=family.point_name or "point",
     )
     if solved.certificate is not None:
         solved.certificate = model.complete(solved.certificate)
@@ -501,8 +505,9 @@ def _models(
     if isinstance(plant, ct.InputOutputSystem) or len(args) != 3:
         raise ModelTypeError(
             f"plant must be an UncertainDelaySystem; got {type(plant).__name__}. Make one from a "
-            "StateSpace sys with dc.UncertainDelaySystem(sys.A, sys.B, Ad=..., tau_max=..., "
-            "tau_rate=...), or pass raw matrices (A, B, Ad, W, V) with tau_rate=... "
+            "StateSpace or TransferFunction sys with dc.UncertainDelaySystem.from_system(sys, "
+            "Ad=..., tau_max=..., tau_rate=...), or pass raw matrices (A, B, Ad, W, V) with "
+            "tau_rate=... "
             f"(got {2 + len(args)} positional arguments)"
         )
     if "tau_rate" not in kwargs:
