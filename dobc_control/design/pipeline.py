@@ -506,8 +506,9 @@ def _models(
         raise ModelTypeError(
             f"plant must be an UncertainDelaySystem; got {type(plant).__name__}. Make one from a "
             "StateSpace or TransferFunction sys with dc.UncertainDelaySystem.from_system(sys, "
-            "Ad=..., tau_max=..., tau_rate=...), or pass raw matrices (A, B, Ad, W, V) with "
-            "tau_rate=... "
+            "Ad=..., tau_max=..., tau_rate=...) (for a StateSpace also dc.UncertainDelaySystem("
+            "sys.A, sys.B, Ad=..., tau_max=..., tau_rate=...)), or pass raw matrices "
+            "(A, B, Ad, W, V) with tau_rate=... "
             f"(got {2 + len(args)} positional arguments)"
         )
     if "tau_rate" not in kwargs:
