@@ -24,12 +24,12 @@ import argparse  # noqa: E402
 import statistics  # noqa: E402
 import time  # noqa: E402
 import warnings  # noqa: E402
-from concurrent.futures import ProcessPoolExecutor  # noqa: E402
 
 from bench_design import random_case  # noqa: E402
 
 import dobc_control as dc  # noqa: E402
 from dobc_control.analysis.robustness import uncertainty_margin  # noqa: E402
+from dobc_control.parallel import process_pool  # noqa: E402
 
 
 def _load() -> str:
@@ -96,7 +96,8 @@ def main() -> None:
     warnings.simplefilter("ignore", dc.SlowObserverWarning)
     plant, exo = random_case(args.n, seed=args.seed)
     print(f"random plant n={args.n} (seed {args.seed}), {args.workers} workers; {_load()}")
-    with ProcessPoolExecutor(max_workers=args.workers) as pool:
+    # Not a forked pool: the serial runs start Clarabel's threads here, which a fork would inherit.
+    with process_pool(args.workers) as pool:
         warm = [pool.submit(_warm, plant, exo) for _ in range(args.workers)]
         print(f"one solve of (14) in each worker: {[f'{f.result():.2f} s' for f in warm]}")
 

@@ -8,31 +8,120 @@ speculates along the serial search's own path and so returns the serial result e
 :func:`k_section`, which replaces a bisection. It knows nothing of control: the caller sends a
 picklable function and picklable arguments (numpy arrays, records of them, numbers), and each
 worker builds its own problem from them.
+
+Process pools and fork: Clarabel starts a pool of native solver threads (Rust's rayon, for its
+faer factorisation) at the first solve large enough to use it, and never stops it. A process
+forked after that inherits the pool's state but not its threads, and its first parallel
+factorisation waits for them forever (both workers asleep in a futex wait). Linux's default
+start method is fork, so a ``ProcessPoolExecutor()`` made after a serial search in the same
+process hangs. :func:`process_pool` makes a pool that cannot (forkserver or spawn), and the
+searches warn (:class:`ForkedSolverThreadsWarning`) when given a forking pool after native
+threads have started.
 """
 
 from __future__ import annotations
 
 import functools
 import math
+import multiprocessing
 import os
+import threading
 from collections.abc import Callable, Iterator, Sequence
-from concurrent.futures import Executor
+from concurrent.futures import Executor, ProcessPoolExecutor
 from dataclasses import dataclass, field, replace
 from typing import Any, Generic, TypeVar
 
+from .exceptions import warn_user
+
 __all__ = [
     "CompassResult",
+    "ForkedSolverThreadsWarning",
     "Section",
     "check_executor",
     "compass_search",
     "evaluate_round",
     "executor_width",
     "k_section",
+    "process_pool",
 ]
 
 Result = TypeVar("Result")
 Point = tuple[float, ...]
 Direction = tuple[int, float]
+
+
+class ForkedSolverThreadsWarning(RuntimeWarning):
+    """A process pool that forks was given after native (solver) threads started: it may hang."""
+
+
+def _native_threads() -> int:
+    """Threads of this process that Python did not start (0 where /proc is not available)."""
+    try:
+        total = len(os.listdir("/proc/self/task"))
+    except OSError:
+        return 0
+    return total - threading.active_count()
+
+
+# BLAS and OpenMP start their threads when numpy is imported (before this module) and are
+# fork-safe; threads beyond these are the solver's.
+_NATIVE_AT_IMPORT = _native_threads()
+
+
+def process_pool(max_workers: int | None = None) -> ProcessPoolExecutor:
+    """A :class:`~concurrent.futures.ProcessPoolExecutor` whose workers do not fork this process.
+
+    The ``forkserver`` start method where the platform has it (Linux, macOS), else ``spawn``.
+    The fork server is a fresh process that imports this package once (no solver has run in
+    it, so it holds no solver threads) and forks the workers from there, so they start fast and
+    are safe after any number of solves here. Use it for the ``executor`` of the searches and of
+    :func:`~dobc_control.monte_carlo`.
+
+    Parameters
+    ----------
+    max_workers : int, optional
+        Number of worker processes (default: the number of cores).
+
+    Returns
+    -------
+    ProcessPoolExecutor
+
+    Examples
+    --------
+    >>> from dobc_control.parallel import process_pool
+    >>> with process_pool(2) as pool:
+    ...     list(pool.map(abs, [-1, 2]))
+    [1, 2]
+    """
+    if "forkserver" in multiprocessing.get_all_start_methods():
+        context = multiprocessing.get_context("forkserver")
+        context.set_forkserver_preload(["dobc_control"])
+    else:
+        context = multiprocessing.get_context("spawn")
+    return ProcessPoolExecutor(max_workers=max_workers, mp_context=context)
+
+
+def warn_if_fork_unsafe(executor: Executor | None) -> None:
+    """Warn when `executor` is a process pool that forks and native threads have started.
+
+    A fork then copies the solver's thread pool without its threads, and the worker's first
+    parallel solve waits for them forever. The warning names the remedies.
+    """
+    if not isinstance(executor, ProcessPoolExecutor):
+        return
+    context = getattr(executor, "_mp_context", None)
+    method = context.get_start_method() if context is not None else None
+    if method != "fork" or _native_threads() <= _NATIVE_AT_IMPORT:
+        return
+    warn_user(
+        "executor is a ProcessPoolExecutor that forks this process, and native solver threads "
+        "are already running here (Clarabel's thread pool, started by an earlier solve): the "
+        "forked workers inherit the pool without its threads and can hang in their first "
+        "solve. Make the pool with dobc_control.parallel.process_pool(workers), or with "
+        "ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context('forkserver')), "
+        "or keep the solver single-threaded with solver_options={'max_threads': 1}",
+        ForkedSolverThreadsWarning,
+    )
 
 
 def check_executor(executor: Any, name: str = "executor") -> Executor | None:
@@ -87,6 +176,7 @@ def evaluate_round(
     """
     if executor is None:
         return [function(point) for point in points]
+    warn_if_fork_unsafe(executor)
     futures = [executor.submit(function, point) for point in points]
     return [future.result() for future in futures]
 

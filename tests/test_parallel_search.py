@@ -7,7 +7,7 @@ the same bracket to the tolerance) on small plants.
 
 import math
 import warnings
-from concurrent.futures import ProcessPoolExecutor, ThreadPoolExecutor
+from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 import pytest
@@ -21,11 +21,13 @@ from dobc_control.analysis.robustness import (
 )
 from dobc_control.examples import bounded_delay, fighter
 from dobc_control.parallel import check_executor, compass_search, executor_width, k_section
+from dobc_control.parallel import process_pool as parallel_process_pool
 
 
 @pytest.fixture(scope="module")
 def process_pool():
-    with ProcessPoolExecutor(max_workers=2) as pool:
+    # Earlier tests have solved here: a forked pool would inherit Clarabel's thread pool.
+    with parallel_process_pool(2) as pool:
         yield pool
 
 
@@ -277,3 +279,78 @@ def test_max_delay_with_the_scalar_search_warm_starts_each_round(bounded_models,
     assert max(lo, plo) < min(hi, phi) and abs(parallel.value - serial.value) < 0.5
     assert np.linalg.norm(parallel.design.K, 2) <= 1.0
     assert parallel.lmi_solves > parallel.solves  # the searches' solves counted from the workers
+
+
+# -- a parallel search after a serial one, in the same process ----------------------------------
+
+_SERIAL_THEN_PARALLEL = """
+import multiprocessing, os, warnings
+from concurrent.futures import ProcessPoolExecutor
+
+import numpy as np
+
+import dobc_control as dc
+from dobc_control import parallel
+from dobc_control.analysis.robustness import uncertainty_margin
+
+
+def models():
+    rng = np.random.default_rng(3)
+    n, m = 6, 2  # big enough for Clarabel to start its thread pool
+    plant = dc.UncertainDelaySystem(
+        rng.normal(size=(n, n)) / np.sqrt(n) - 1.5 * np.eye(n),
+        rng.normal(size=(n, m)),
+        Ad=0.2 * rng.normal(size=(n, n)) / np.sqrt(n),
+        Dunc=np.eye(n), E1=0.1 * np.eye(n), E2=0.1 * np.eye(n), tau_max=1.0, tau_rate=0.3,
+    )
+    return plant, dc.ExosystemDisturbance.harmonic(1.0, outputs=m)
+
+
+def main():
+    warnings.simplefilter("ignore", dc.SlowObserverWarning)
+    plant, exo = models()
+    kw = dict(s_max=8.0, tol=0.5, observer_decay=0.0)
+    serial = uncertainty_margin(plant, exo, **kw)
+    threads = parallel._native_threads() > parallel._NATIVE_AT_IMPORT
+    fork = multiprocessing.get_context("fork")
+    with ProcessPoolExecutor(2, mp_context=fork) as forking, parallel.process_pool(2) as pool:
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            parallel.warn_if_fork_unsafe(forking)
+            parallel.warn_if_fork_unsafe(pool)
+        warned = [w for w in caught if w.category is parallel.ForkedSolverThreadsWarning]
+        par = uncertainty_margin(plant, exo, executor=pool, **kw)
+    print(threads, len(warned), serial.value, par.value)
+
+
+if __name__ == "__main__":
+    main()
+"""
+
+
+@pytest.mark.skipif(
+    "fork" not in __import__("multiprocessing").get_all_start_methods(), reason="no fork here"
+)
+def test_parallel_search_after_a_serial_one_does_not_hang(tmp_path):
+    """After serial solves, Clarabel's thread pool runs here: a pool from process_pool() must not
+    inherit it (a forked one hung for ever), and a forking pool is warned about."""
+    import os
+    import subprocess
+    import sys
+
+    script = tmp_path / "serial_then_parallel.py"
+    script.write_text(_SERIAL_THEN_PARALLEL)
+    env = {**os.environ, "PYTHONPATH": os.getcwd() + os.pathsep + os.environ.get("PYTHONPATH", "")}
+    try:
+        run = subprocess.run(
+            [sys.executable, str(script)], capture_output=True, text=True, timeout=240, env=env
+        )
+    except subprocess.TimeoutExpired:
+        pytest.fail("the parallel search after a serial one hung (no answer in 240 s)")
+    assert run.returncode == 0, run.stderr
+    threads, warned, serial, par = run.stdout.split()
+    if threads == "True":
+        assert warned == "1"  # the forking pool only
+    else:  # one core: Clarabel stays single-threaded, and nothing is to be warned about
+        assert warned == "0" and (os.cpu_count() or 1) < 2
+    assert abs(float(serial) - float(par)) <= 0.5
