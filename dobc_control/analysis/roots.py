@@ -310,11 +310,15 @@ def rightmost_roots(
 
     Notes
     -----
-    A root with ``Re s >= c`` is an eigenvalue of ``A + z Ad`` with ``|z| <=
-    exp(-c tau)``.  Hence ``|Im s| <= ||(A - A^T)/2|| + exp(-c tau) ||Ad||`` (numerical
-    range), and ``s`` lies within ``kappa(V) exp(-c tau) ||Ad||`` of an eigenvalue of
-    ``A`` (Bauer-Fike, ``V`` the eigenvectors of ``A``); the adaptive choice of ``N``
-    resolves the smaller of the two regions.  The cost is a dense eigenvalue problem of
+    A root ``s`` that is not an eigenvalue of ``A`` makes ``exp(s tau)`` an eigenvalue of
+    ``(sI - A)^-1 Ad``, so ``g(s) = rho((sI - A)^-1 Ad) exp(-tau Re s) >= 1`` there.  ``log g``
+    is subharmonic off the eigenvalues of ``A`` and ``g -> 0`` at infinity, so when ``g < 1``
+    on the line ``Re s = c`` beyond ``R`` and on the arc ``|s| = R``, ``Re s >= c`` (sampled,
+    with a safety factor of 2, and ``rho`` bounded by Gelfand's ``||M^8||^(1/8)``), and no
+    eigenvalue of ``A`` lies beyond, no root with ``Re s >= c`` has ``|s| > R`` (maximum
+    principle).  Unlike the norm bound ``||Ad|| exp(-c tau)``, this sees the structure of the
+    loop: for a high-gain loop whose delayed term reaches its fast modes only through slow
+    states, ``R`` is tens rather than thousands.  The cost is a dense eigenvalue problem of
     size ``n (N + 1)``; for a 9-state system with a delay of a few time constants ``N``
     stays below about 50 and the call takes a few tens of milliseconds (single-threaded
     BLAS).
