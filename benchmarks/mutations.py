@@ -1,0 +1,284 @@
+"""A mutation harness: each named bug must be caught by the tests that claim to catch it.
+
+Each mutant is one realistic bug, written as one or more source edits ``old -> new``. An edit is
+applied to EVERY file of the package that contains ``old`` (a block written twice, the PICOS
+model and its numpy check, gets the same change in both copies, which is how a derivation's
+mistake really spreads), and files are found by searching the package, never by path, so the
+list survives modules being moved. Each edit names how many occurrences it expects in the whole
+package; a snippet that is missing (or found a different number of times) makes the mutant
+``stale``: the list must then be updated, and a stale mutant is never counted as survived.
+
+For each mutant the repository is copied to a temporary directory, the edits are applied to the
+copy, and the mutant's own tests are run there with pytest (``-x``, no coverage, no cache,
+``PYTHONPATH`` at the copy). A failing run kills the mutant. The unmutated copy is run first on
+the same tests (a baseline that fails makes every verdict meaningless, so the harness stops).
+
+Run with ``python benchmarks/mutations.py [--list] [--only NAME ...] [--no-baseline]``; it
+prints killed / survived / stale per mutant and a summary, and exits non-zero if any mutant
+survived or is stale. The list grows with each new family (the guaranteed cost, input delay and
+outputs as they land).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+PACKAGE = "dobc_control"
+
+
+@dataclass(frozen=True)
+class Edit:
+    """Replace every ``old`` by ``new`` in the package; ``count`` occurrences are expected."""
+
+    old: str
+    new: str
+    count: int
+
+
+@dataclass(frozen=True)
+class Mutant:
+    name: str
+    description: str
+    edits: tuple[Edit, ...]
+    tests: tuple[str, ...]
+
+
+def _m(name: str, description: str, edits: list[tuple[str, str, int]], tests: list[str]):
+    return Mutant(name, description, tuple(Edit(*e) for e in edits), tuple(tests))
+
+
+LIMITS = "tests/test_lmi_limits.py"
+ORIG = "tests/test_original_coordinates.py"
+DDE = "tests/test_dde_exact.py"
+RULES = "tests/test_rule_invariants.py"
+
+MUTANTS: list[Mutant] = [
+    # -- (S11): the three that certified unstable loops
+    _m(
+        "s11-exp-weight-on-Z",
+        "(S11) M11: R - g Z becomes R - Z (both copies)",
+        [("R - g * Z", "R - Z", 2)],
+        [LIMITS + "::test_decay_rate_at_its_limit_against_exact_roots", ORIG],
+    ),
+    _m(
+        "s11-decay-on-X",
+        "(S11) M11: 2 beta X becomes beta X (both copies)",
+        [("2 * beta * X", "beta * X", 2)],
+        [LIMITS + "::test_decay_rate_at_its_limit_against_exact_roots", ORIG],
+    ),
+    _m(
+        "s11-s-procedure-scaling",
+        "(S11) (0,4): D / sqrt(eps) becomes D * sqrt(eps) (both copies)",
+        [("(0, 4): D / se", "(0, 4): D * se", 2)],
+        [LIMITS + "::test_uncertainty_scale_at_its_limit_against_sampled_F", ORIG],
+    ),
+    # -- (S11): the slack ones
+    _m(
+        "s11-g-on-S",
+        "(S11) (0,3): g S becomes S (both copies)",
+        [("(0, 3): g * S", "(0, 3): S", 2)],
+        [ORIG],
+    ),
+    _m(
+        "s11-g-on-Q",
+        "(S11) (2,2): -(1 - mu) g Q loses its g (both copies)",
+        [
+            ("-(1 - tau_rate) * g * Q", "-(1 - tau_rate) * Q", 1),
+            ("-mu_term * (1 - rate) * g * Q", "-mu_term * (1 - rate) * Q", 1),
+        ],
+        [ORIG],
+    ),
+    _m(
+        "s11-Ad-transpose",
+        "(S11) (2,5): X Ad' becomes Ad X (both copies)",
+        [("(2, 5): X * Ad.T", "(2, 5): Ad * X", 1), ("(2, 5): (Ad @ X).T", "(2, 5): Ad @ X", 1)],
+        [ORIG],
+    ),
+    # -- the H-infinity border
+    _m(
+        "hinf-e-row-sign",
+        "(H6) e row: P2 Bxi + H Bw becomes P2 Bxi - H Bw (both copies)",
+        [("P2 * Bxi + H * Bw", "P2 * Bxi - H * Bw", 1), ("P2 @ Bxi + H @ Bw", "P2 @ Bxi - H @ Bw", 1)],
+        [ORIG],
+    ),
+    # -- the bounded-real LMI of robust_state_feedback
+    _m(
+        "brl-rate-on-P1",
+        "bounded-real LMI: (tau_D - 1) P1 becomes -P1 (both copies)",
+        [("(plant.tau_rate - 1) * P1", "-P1", 2)],
+        [ORIG + "::test_bounded_real_lmi_in_original_coordinates_at_the_minimal_gamma"],
+    ),
+    _m(
+        "brl-E2-to-E1",
+        "bounded-real LMI: X E2' becomes X E1' (both copies)",
+        [("X * E2.T)", "X * E1.T)", 1), ("X @ plant.E2.T", "X @ plant.E1.T", 1)],
+        [ORIG + "::test_bounded_real_lmi_in_original_coordinates_at_the_minimal_gamma"],
+    ),
+    # -- the DDE solver
+    _m(
+        "dde-breakpoints-first-delay-only",
+        "breakpoints propagated through the first constant delay only",
+        [("            for c in consts:\n", "            for c in consts[:1]:\n", 1)],
+        [DDE + "::test_breakpoints_of_two_constant_delays"],
+    ),
+    _m(
+        "dde-error-norm-max",
+        "the error norm RMS becomes the max norm (single run)",
+        [("return math.sqrt(float(np.dot(v, v)) / n)", "return float(np.abs(v).max())", 1)],
+        [DDE + "::test_nfev_pinned_on_a_reference_problem"],
+    ),
+    _m(
+        "dde-batch-error-norm-max",
+        "the error norm RMS becomes the max norm (batch)",
+        [
+            (
+                "return math.sqrt(float((v * v).reshape(batch, nb).sum(axis=1).max()) / nb)",
+                "return float(np.abs(v).max())",
+                1,
+            )
+        ],
+        [DDE + "::test_nfev_pinned_on_a_reference_problem"],
+    ),
+    _m(
+        "dde-batch-norm-mean",
+        "the batch error norm takes the mean over traces instead of the worst trace",
+        [(".reshape(batch, nb).sum(axis=1).max()", ".reshape(batch, nb).sum(axis=1).mean()", 1)],
+        [DDE + "::test_one_hard_trace_among_trivial_ones"],
+    ),
+    _m(
+        "dde-fixed-point-tolerance",
+        "the fixed-point tolerance 0.1 becomes 1.0",
+        [("_FP_TOL = 0.1", "_FP_TOL = 1.0", 1)],
+        [DDE + "::test_error_proportional_to_rtol_with_a_delay_much_shorter_than_the_step"],
+    ),
+    # -- checkers and rules
+    _m(
+        "realisation-rate-tolerance-x10",
+        "the realisation checker's rate tolerance times 10",
+        [("excess > self.tol * max(", "excess > 10 * self.tol * max(", 1)],
+        [RULES + "::test_rate_violations_just_above_and_below_the_bound"],
+    ),
+    _m(
+        "realisation-no-lower-bound",
+        "the realisation checker drops tau >= 0",
+        [("(tau >= -slack) & (tau <= tau_max + slack)", "(tau <= tau_max + slack)", 1)],
+        [RULES + "::test_a_delay_dipping_below_zero_is_reported"],
+    ),
+    _m(
+        "auto-decay-no-backoff",
+        "observer_decay='auto' without its back-off",
+        [("chosen = AUTO_DECAY_BACKOFF * top", "chosen = top", 1)],
+        [RULES + "::test_auto_observer_decay_backs_off_from_the_feasible_limit"],
+    ),
+]
+
+
+def _copy(dest: Path) -> None:
+    ignore = shutil.ignore_patterns(
+        ".git", "__pycache__", "*.pyc", "_build", ".pytest_cache", "*.egg-info", ".ipynb*"
+    )
+    dest.mkdir(parents=True)
+    for entry in ROOT.iterdir():
+        if entry.name in {".git", "docs", "notebooks"}:
+            continue
+        target = dest / entry.name
+        if entry.is_dir():
+            shutil.copytree(entry, target, ignore=ignore)
+        else:
+            shutil.copy2(entry, target)
+
+
+def _apply(root: Path, mutant: Mutant) -> str | None:
+    """Apply the mutant's edits under ``root``; a message when it is stale, else None."""
+    files = sorted((root / PACKAGE).rglob("*.py"))
+    for edit in mutant.edits:
+        texts = {f: f.read_text() for f in files}
+        found = {f: t.count(edit.old) for f, t in texts.items() if edit.old in t}
+        total = sum(found.values())
+        if total != edit.count:
+            where = ", ".join(f"{f.relative_to(root)} x{c}" for f, c in found.items()) or "nowhere"
+            return f"{edit.old!r} expected {edit.count} time(s), found {total} ({where})"
+        for f in found:
+            f.write_text(texts[f].replace(edit.old, edit.new))
+    return None
+
+
+def _pytest(root: Path, tests: tuple[str, ...]) -> tuple[int, str]:
+    env = dict(os.environ, PYTHONPATH=str(root), OPENBLAS_NUM_THREADS="1")
+    cmd = [sys.executable, "-m", "pytest", "-x", "-q", "--no-cov", "-p", "no:cacheprovider"]
+    cmd += ["-o", "addopts=", "-W", "ignore::pytest.PytestUnraisableExceptionWarning", *tests]
+    done = subprocess.run(cmd, cwd=root, env=env, capture_output=True, text=True)
+    lines = [line for line in done.stdout.strip().splitlines() if line.strip()]
+    return done.returncode, lines[-1] if lines else done.stderr.strip()[-200:]
+
+
+def run(mutants: list[Mutant], baseline: bool) -> int:
+    with tempfile.TemporaryDirectory(prefix="mutations-") as tmp:
+        clean = Path(tmp) / "clean"
+        _copy(clean)
+        if baseline:
+            tests = tuple(dict.fromkeys(t for m in mutants for t in m.tests))
+            code, last = _pytest(clean, tests)
+            print(f"baseline (unmutated, {len(tests)} test targets): rc {code}: {last}")
+            if code != 0:
+                print("the unmutated tests fail: no verdict is meaningful")
+                return 2
+        verdicts: dict[str, list[str]] = {"killed": [], "survived": [], "stale": []}
+        for mutant in mutants:
+            work = Path(tmp) / mutant.name
+            shutil.copytree(clean, work)
+            start = time.perf_counter()
+            stale = _apply(work, mutant)
+            if stale is not None:
+                verdict, detail = "stale", stale
+            else:
+                code, detail = _pytest(work, mutant.tests)
+                # pytest: 1 tests failed, 2 interrupted (an error); 5 means nothing was collected
+                verdict = {0: "survived", 1: "killed", 2: "killed"}.get(code, "stale")
+                if code not in (0, 1, 2):
+                    detail = f"pytest rc {code}: {detail}"
+            elapsed = time.perf_counter() - start
+            verdicts[verdict].append(mutant.name)
+            print(f"{verdict:9s} {mutant.name:36s} {elapsed:6.1f} s  {detail}", flush=True)
+            shutil.rmtree(work, ignore_errors=True)
+    total = len(mutants)
+    print(
+        f"\n{len(verdicts['killed'])}/{total} killed, {len(verdicts['survived'])} survived, "
+        f"{len(verdicts['stale'])} stale"
+    )
+    for key in ("survived", "stale"):
+        if verdicts[key]:
+            print(f"{key}: {', '.join(verdicts[key])}")
+    return 1 if verdicts["survived"] or verdicts["stale"] else 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--list", action="store_true", help="list the mutants and exit")
+    parser.add_argument("--only", nargs="+", metavar="NAME", help="run only these mutants")
+    parser.add_argument("--no-baseline", action="store_true", help="skip the unmutated run")
+    args = parser.parse_args(argv)
+    names = {m.name for m in MUTANTS}
+    if args.only:
+        unknown = [name for name in args.only if name not in names]
+        if unknown:
+            parser.error(f"unknown mutant(s): {', '.join(unknown)}")
+    chosen = [m for m in MUTANTS if not args.only or m.name in args.only]
+    if args.list:
+        for m in chosen:
+            print(f"{m.name:36s} {m.description}\n{'':36s} tests: {', '.join(m.tests)}")
+        return 0
+    return run(chosen, baseline=not args.no_baseline)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
