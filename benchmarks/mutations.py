@@ -72,7 +72,7 @@ MUTANTS: list[Mutant] = [
     _m(
         "s11-decay-on-X",
         "(S11) M11: 2 beta X becomes beta X (both copies)",
-        [("2 * beta * X", "beta * X", 2)],
+        [("+ 2 * beta * X + ", "+ beta * X + ", 2)],
         [LIMITS + "::test_decay_rate_at_its_limit_against_exact_roots", ORIG],
     ),
     _m(

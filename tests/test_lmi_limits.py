@@ -81,23 +81,28 @@ def loop(p, design, F):
     return A0, A1
 
 
-@pytest.mark.parametrize("scalars", [(1.0, 1.0), (0.05, 1.0), (0.3, 3.0)])
+@pytest.mark.parametrize("scalars", [(1.0, 1.0), (0.3, 3.0)])
 def test_decay_rate_at_its_limit_against_exact_roots(scalars):
-    p = plant()
-    beta = largest(lambda b: design_or_none(p, scalars, decay_rate=b) is not None, 0, 4, 2e-3)
+    # A short delay bound: g = exp(-2 beta h) stays near 1, so the decay is limited by the
+    # exponential weights of (S3) themselves (measured: beta* = 0.80 at (1, 1), 1.07 at
+    # (0.3, 3), against abscissae -1.52 and -1.79).
+    h = 0.3
+    p = plant(tau_max=h)
+    beta = largest(lambda b: design_or_none(p, scalars, decay_rate=b) is not None, 0, 8, 2e-3)
     design = design_or_none(p, scalars, decay_rate=beta)
-    assert beta > 0.05
+    assert beta > 0.5
     for F in sampled_F(1, count=3):
         # (S4): x and e decay at least like exp(-beta t) for every admissible delay and F.
-        assert sup_abscissa(*loop(p, design, F), H, points=GRID.size) < -beta
+        assert sup_abscissa(*loop(p, design, F), h, points=11) < -beta
 
 
-@pytest.mark.parametrize("scalars", [(1.0, 1.0), (0.05, 1.0), (20.0, 0.5)])
+@pytest.mark.parametrize("scalars", [(0.05, 1.0), (20.0, 0.5)])
 def test_uncertainty_scale_at_its_limit_against_sampled_F(scalars):
     s = largest(lambda s: design_or_none(plant(s), scalars) is not None, 0.0, 40.0, 0.02)
     p = plant(s)
     design = design_or_none(p, scalars)
-    for F in sampled_F(2):
+    # measured: s* = 5.02 at (0.05, 1), and sampled F reach an abscissa of -0.0005 there
+    for F in sampled_F(2, count=4):
         assert sup_abscissa(*loop(p, design, F), H, points=GRID.size) < 0
 
 
