@@ -107,7 +107,10 @@ MUTANTS: list[Mutant] = [
     _m(
         "hinf-e-row-sign",
         "(H6) e row: P2 Bxi + H Bw becomes P2 Bxi - H Bw (both copies)",
-        [("P2 * Bxi + H * Bw", "P2 * Bxi - H * Bw", 1), ("P2 @ Bxi + H @ Bw", "P2 @ Bxi - H @ Bw", 1)],
+        [
+            ("P2 * Bxi + H * Bw", "P2 * Bxi - H * Bw", 1),
+            ("P2 @ Bxi + H @ Bw", "P2 @ Bxi - H @ Bw", 1),
+        ],
         [ORIG],
     ),
     # -- the bounded-real LMI of robust_state_feedback

@@ -127,7 +127,7 @@ def s11_package_undone(p, exo, c, matrix, scalars, *, h, nw=0, nz=0):
     exact = -X @ np.linalg.solve(h**2 * Zb, X)
     sizes, drop = [n, q, n, n, pp, n, r], [5, 6]
     if nw or nz:
-        sizes, drop = sizes + [nw, nz], [5, 6, 8]
+        sizes, drop = [*sizes, nw, nz], [5, 6, 8]
     P = np.linalg.inv(X)
     T = [P, np.eye(q), P, P, math.sqrt(eps) * np.eye(pp)] + ([np.eye(nw)] if nw else [])
     return schur_undone(matrix, sizes, drop, T, replace={5: exact})
@@ -196,11 +196,13 @@ def h7_original(data, alpha, c, perf, gamma, s):
     """(H4): [[Omega0_bar, G_w_bar], [., -s gamma I]] + (s / gamma) C_bar' C_bar in
     eta = (x, e, x(t - tau), int xdot, w), with Omega0_bar of the proof (27)-(28)."""
     v = proof_variables(c)
-    n, q, nw = data.A.shape[0], data.W.shape[0], perf.Bw.shape[1]
+    n, nw = data.A.shape[0], perf.Bw.shape[1]
     omega = omega_bar0(data, alpha, v)
     Gw = np.vstack([v["P"] @ perf.Bw, v["P2"] @ (perf.Bxi + v["L"] @ perf.Bw)])
     Gw = np.vstack([Gw, np.zeros((2 * n, nw))])
-    C = np.hstack([perf.Cz + perf.Dz @ v["K"], perf.Dz @ data.V, np.zeros((perf.Cz.shape[0], 2 * n + nw))])
+    C = np.hstack(
+        [perf.Cz + perf.Dz @ v["K"], perf.Dz @ data.V, np.zeros((perf.Cz.shape[0], 2 * n + nw))]
+    )
     top = np.block([[omega, Gw], [Gw.T, -s * gamma * np.eye(nw)]])
     return top + (s / gamma) * C.T @ C
 
