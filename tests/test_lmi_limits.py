@@ -121,3 +121,43 @@ def test_the_independent_roots_on_a_reference_value():
     A0, A1 = np.array([[-2.0, 0.0], [0.0, -0.9]]), np.array([[-1.0, 0.0], [-1.0, -1.0]])
     assert rightmost_root_real_part(A0, A1, 1.0) == pytest.approx(-0.577745, abs=1e-6)
     assert rightmost_root_real_part(A0, A1, 0.0) == pytest.approx(-1.9, abs=1e-12)
+
+
+def peak_gain(A0, A1, tau, Bw, Cz, omegas):
+    """The largest singular value of Cz (jw I - A0 - A1 exp(-jw tau))^-1 Bw over `omegas`."""
+    n = A0.shape[0]
+    chars = (
+        1j * omegas[:, None, None] * np.eye(n) - A0 - A1 * np.exp(-1j * omegas * tau)[:, None, None]
+    )
+    G = np.linalg.solve(chars, np.broadcast_to(Bw.astype(complex), (omegas.size, *Bw.shape)))
+    return float(np.max(np.linalg.svd(Cz @ G, compute_uv=False)[:, 0]))
+
+
+@pytest.mark.parametrize("scalars", [(2.0, 1.0)])
+def test_minimal_gamma_bounds_the_frequency_response_peak(scalars):
+    """(H9) at its smallest gamma: gamma* >= ||T_zw(jw)|| over constant delays of [0, h] and
+    sampled F, from the loop (H2): w enters x by Bw and e by Bxi + L Bw, z = (Cz + Dz K) x
+    + Dz V e."""
+    p = plant()
+    perf = dc.HinfPerformance(
+        Bw=np.array([[1.0], [0.3]]),
+        Cz=np.array([[1.0, 0.0], [0.0, 0.5]]),
+        Dz=np.array([[0.0], [0.2]]),
+        Bxi=np.array([[0.4], [0.0]]),
+    )
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", dc.SlowObserverWarning)
+        design = dc.dobc_design(
+            p, EXO, method="delay-dependent", scalars=scalars, observer_decay=0.0,
+            performance=perf,
+        )  # fmt: skip
+    K, L = design.K, design.L
+    Bw = np.vstack([perf.Bw, perf.Bxi + L @ perf.Bw])
+    Cz = np.hstack([perf.Cz + perf.Dz @ K, perf.Dz @ EXO.V])
+    omegas = np.concatenate([[0.0], np.logspace(-3, 3, 800)])
+    peak = max(
+        peak_gain(*loop(p, design, F), tau, Bw, Cz, omegas)
+        for F in sampled_F(3, count=3)
+        for tau in GRID
+    )
+    assert 0 < peak <= design.gamma
