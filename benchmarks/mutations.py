@@ -46,14 +46,25 @@ class Edit:
 
 @dataclass(frozen=True)
 class Mutant:
+    """A named bug: its edits, or ``variants`` (alternative edit lists for the same bug while
+    the code it hits is being moved or rewritten; the first whose snippets all match is
+    applied), and the test node ids or files that must fail."""
+
     name: str
     description: str
-    edits: tuple[Edit, ...]
+    variants: tuple[tuple[Edit, ...], ...]
     tests: tuple[str, ...]
 
 
-def _m(name: str, description: str, edits: list[tuple[str, str, int]], tests: list[str]):
-    return Mutant(name, description, tuple(Edit(*e) for e in edits), tuple(tests))
+def _m(
+    name: str,
+    description: str,
+    edits: list[tuple[str, str, int]],
+    tests: list[str],
+    *alternatives: list[tuple[str, str, int]],
+) -> Mutant:
+    variants = tuple(tuple(Edit(*e) for e in v) for v in (edits, *alternatives))
+    return Mutant(name, description, variants, tuple(tests))
 
 
 LIMITS = "tests/test_lmi_limits.py"
@@ -112,6 +123,8 @@ MUTANTS: list[Mutant] = [
             ("P2 @ Bxi + H @ Bw", "P2 @ Bxi - H @ Bw", 1),
         ],
         [ORIG],
+        # one layout for both copies (lmi/hinf/check.py after the restructuring)
+        [("matmul(P2, Bxi) + matmul(H, Bw)", "matmul(P2, Bxi) - matmul(H, Bw)", 1)],
     ),
     # -- the bounded-real LMI of robust_state_feedback
     _m(
@@ -175,6 +188,8 @@ MUTANTS: list[Mutant] = [
         "the realisation checker drops tau >= 0",
         [("(tau >= -slack) & (tau <= tau_max + slack)", "(tau <= tau_max + slack)", 1)],
         [RULES + "::test_a_delay_dipping_below_zero_is_reported"],
+        # after the realisation policy change: a negative delay raises RealisationError
+        [("negative = _first(~(tau >= -self.tol))", "negative = None", 1)],
     ),
     _m(
         "auto-decay-no-backoff",
@@ -200,18 +215,30 @@ def _copy(dest: Path) -> None:
             shutil.copy2(entry, target)
 
 
-def _apply(root: Path, mutant: Mutant) -> str | None:
-    """Apply the mutant's edits under ``root``; a message when it is stale, else None."""
-    files = sorted((root / PACKAGE).rglob("*.py"))
-    for edit in mutant.edits:
-        texts = {f: f.read_text() for f in files}
+def _mismatch(texts: dict[Path, str], root: Path, edits: tuple[Edit, ...]) -> str | None:
+    """Why `edits` do not apply to `texts` (a snippet found a different number of times)."""
+    for edit in edits:
         found = {f: t.count(edit.old) for f, t in texts.items() if edit.old in t}
         total = sum(found.values())
         if total != edit.count:
             where = ", ".join(f"{f.relative_to(root)} x{c}" for f, c in found.items()) or "nowhere"
             return f"{edit.old!r} expected {edit.count} time(s), found {total} ({where})"
-        for f in found:
-            f.write_text(texts[f].replace(edit.old, edit.new))
+    return None
+
+
+def _apply(root: Path, mutant: Mutant) -> str | None:
+    """Apply the mutant's first matching variant under ``root``; a message when none matches
+    (the mutant is stale), else None."""
+    files = sorted((root / PACKAGE).rglob("*.py"))
+    texts = {f: f.read_text() for f in files}
+    reasons = [_mismatch(texts, root, edits) for edits in mutant.variants]
+    if None not in reasons:
+        return "; ".join(str(r) for r in reasons)
+    for edit in mutant.variants[reasons.index(None)]:
+        for f in files:
+            text = f.read_text()
+            if edit.old in text:
+                f.write_text(text.replace(edit.old, edit.new))
     return None
 
 
