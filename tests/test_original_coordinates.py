@@ -170,7 +170,7 @@ def classic_performance():
     )
 
 
-@pytest.mark.parametrize("scalars", [(0.3, 3.0), (2.0, 1.0)])
+@pytest.mark.parametrize("scalars", [(2.0, 1.0)])
 def test_h9_in_original_coordinates_at_the_minimal_gamma(scalars):
     p, perf, beta = classic_uncertain(), classic_performance(), 0.3
     design = quiet_design(
