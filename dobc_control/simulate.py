@@ -178,6 +178,32 @@ class ClosedLoopRHS(LinearRHS):
         self._M_joint[:, : 2 * N] = self._M
         self._terms = _sinusoid_expansion(loop.F, self._G, N)
 
+    def kernel_form(self):
+        """The coefficients in the compiled kernel's layout (:mod:`dobc_control.dde.kernel`):
+        a :class:`~dobc_control.dde.kernel.KernelForm`, or why there is none (a string).
+
+        F(t) as a sum of sinusoids gives the sines of :meth:`stage_joint`; a
+        :class:`~dobc_control.profiles.PiecewiseConstantUncertainty` its held values mapped
+        onto ``[A | A_d]``.
+        """
+        from .dde.kernel import KernelForm
+        from .profiles import PiecewiseConstantUncertainty
+
+        if self.disturbance is not None:
+            return "the loop has a Python input signal (a disturbance d(t) or w(t))"
+        F, N = self.loop.F, self.loop.size
+        if F is None:
+            return KernelForm.of(self._M_joint)
+        if self._terms is not None:
+            omegas, phases, G_terms = self._terms
+            return KernelForm.of(self._M_joint, omegas, phases, G_terms.reshape(-1, N, 2 * N + 1))
+        if isinstance(F, PiecewiseConstantUncertainty):
+            flat = F.values.reshape(F.values.shape[0], -1) @ self._G
+            values = np.zeros((flat.shape[0], N, 2 * N + 1))
+            values[:, :, : 2 * N] = flat.reshape(-1, N, 2 * N)
+            return KernelForm.of(self._M_joint, switches=F.switches, values=values)
+        return "F(t) is a Python function (the kernel runs the forms of dobc_control.profiles)"
+
     def __call__(self, t: float, z: NDArray, z_delayed: NDArray) -> NDArray:
         loop = self.loop
         n = loop.n

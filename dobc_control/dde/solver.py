@@ -19,6 +19,7 @@ import numpy as np
 from .breakpoints import locate_breakpoints
 from .delays import DelaySpec
 from .history import DenseHistory
+from . import kernel
 from .implicit import RadauLinearDDE
 from .setup import DDESetup, check_arguments
 from .stepper import RungeKuttaDDE
@@ -135,6 +136,7 @@ def solve_dde(
     blowup: float | None = None,
     max_steps: int = 500_000,
     on_step: Callable[[float, float], object] | None = None,
+    engine: str = "auto",
 ) -> DDEResult:
     """Integrate ``y'(t) = fun(t, y(t), y(t - tau(t)))`` with an embedded Runge-Kutta pair.
 
@@ -206,6 +208,15 @@ def solve_dde(
         ``t_span`` reached, and there are ``naccept`` calls.  Its return value is ignored; an
         exception it raises ends the run and propagates.  With ``None`` (the default) the
         stepping loop is unchanged.
+    engine : {"auto", "numpy", "numba"}, optional
+        ``"numpy"``: this module's stepper.  ``"numba"``: the compiled kernel of
+        :mod:`dobc_control.dde.kernel` (the same method; needs ``pip install
+        "dobc-control[fast]"``), for a linear ``fun`` with a ``kernel_form()`` (the package's
+        closed loops, :class:`~dobc_control.dde.kernel.LinearForm`), a constant or sinusoidal
+        delay, a constant history and ``t_eval``; anything else is an error saying why.
+        ``"auto"`` (default): the kernel when numba is installed, the problem is one it runs
+        and it is already compiled (in this process or its on-disk cache, e.g. after
+        ``dobc-control warmup``), else the numpy stepper.
 
     Returns
     -------
@@ -216,7 +227,11 @@ def solve_dde(
     Raises
     ------
     TypeError, ValueError
-        For malformed input, naming the offending argument.
+        For malformed input, naming the offending argument; a ValueError listing the engines
+        for an unknown `engine`, and under ``engine="numba"`` for a problem the kernel cannot
+        run (saying why).
+    ImportError
+        ``engine="numba"`` without numba installed (naming the extra to install).
 
     Notes
     -----
@@ -265,6 +280,7 @@ def solve_dde(
     >>> bool(abs(sol.y[0, -1] - (1 - 2 + 0.5)) < 1e-6)
     True
     """
+    engine = kernel.check_engine(engine)
     setup = check_arguments(
         fun, t_span, history, tau, method=method, rtol=rtol, atol=atol, t_eval=t_eval,
         max_step=max_step, first_step=first_step, fixed_step=fixed_step,
@@ -276,6 +292,8 @@ def solve_dde(
         setup.t0, setup.tf, setup.discontinuities, setup.delays, setup.max_breakpoint_order,
         setup.tau_max,
     )  # fmt: skip
+    if engine != "numpy" and kernel.use_kernel(engine, kernel.problem_reason(setup)):
+        return kernel.solve(setup, bps, bp_orders)
     output = _Output(setup)
     stepper_class = RadauLinearDDE if setup.method.implicit else RungeKuttaDDE
     stepper = stepper_class(setup, bps, on_drop=output.flush if setup.t_eval is not None else None)

@@ -1,0 +1,470 @@
+"""The compiled step loop of :mod:`dobc_control.dde.kernel` (imported only when it is used).
+
+One trace of ``y' = A(t) y + A_d(t) y(t - tau(t)) + c(t)``, stepped by the method of
+:class:`~dobc_control.dde.stepper.RungeKuttaDDE`: the same pair, its continuous extension as
+the history, the same error norm, PI control, breakpoints landed on, fixed-point iteration of
+overlapping steps and (for single runs) paired steps.  The coefficients ``[A | A_d | c](t)``
+are a constant part, plus a sum of sines ``sin(omega_j t + phi_j) G_j``, plus a piecewise
+constant part held between switching times; the delay is a constant or
+``mean + amplitude sin(omega t + phase)``.  Nothing here is called from Python but
+:func:`step_loop`; the breakpoints are found before, in Python.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+# the constants of stepper.py
+_SAFETY = 0.9
+_MIN_FACTOR = 0.2
+_MAX_FACTOR = 10.0
+_FP_TOL = 0.1
+_FP_MAX = 12
+_NEG_TAU = 64 * 2.220446049250313e-16
+
+# status codes of step_loop (kernel.py turns them into the numpy stepper's messages)
+OK, BLOWUP, MIN_STEP, NONFINITE, MAX_STEPS, TOO_OLD, BAD_TAU, START = range(8)
+
+
+@njit(cache=True, nogil=True)
+def _coefficients(t, const, omegas, phases, terms, switches, values, out):
+    """``out = [A | A_d | c](t)``: constant part, sines, piecewise constant part."""
+    N, M = const.shape
+    for r in range(N):
+        for c in range(M):
+            out[r, c] = const[r, c]
+    for j in range(omegas.size):
+        s = math.sin(omegas[j] * t + phases[j])
+        for r in range(N):
+            for c in range(M):
+                out[r, c] += s * terms[j, r, c]
+    if values.shape[0] > 0:
+        k = np.searchsorted(switches, t, side="right")
+        for r in range(N):
+            for c in range(M):
+                out[r, c] += values[k, r, c]
+
+
+@njit(cache=True, nogil=True)
+def _derivative(J, ys, yd, out):
+    """``out = J [ys; yd; 1]`` for the joint coefficients J of one time."""
+    N = ys.size
+    for r in range(N):
+        acc = J[r, 2 * N]
+        for c in range(N):
+            acc += J[r, c] * ys[c] + J[r, N + c] * yd[c]
+        out[r] = acc
+
+
+@njit(cache=True, nogil=True)
+def _tau(t, tau_kind, tau_par):
+    if tau_kind == 0:
+        return tau_par[0]
+    return tau_par[0] + tau_par[1] * math.sin(tau_par[2] * t + tau_par[3])
+
+
+@njit(cache=True, nogil=True)
+def _value(a, tb, ih, coef, npieces, overlap, y0, out):
+    """The stored solution (or the constant history ``y0`` before it) at ``a``."""
+    end = npieces + 1 if overlap else npieces
+    lo, hi = 0, end
+    while lo < hi:
+        mid = (lo + hi) // 2
+        if a < tb[mid]:
+            hi = mid
+        else:
+            lo = mid + 1
+    k = lo - 1
+    if k < 0:
+        out[:] = y0
+        return
+    th = (a - tb[k]) * ih[k]
+    d = coef.shape[1] - 1
+    out[:] = coef[k, d]
+    for j in range(d - 1, -1, -1):
+        for i in range(out.size):
+            out[i] = out[i] * th + coef[k, j, i]
+
+
+@njit(cache=True, nogil=True)
+def _rms_scaled(v, scale):
+    acc = 0.0
+    for i in range(v.size):
+        x = v[i] / scale[i]
+        acc += x * x
+    return math.sqrt(acc / v.size)
+
+
+@njit(cache=True, nogil=True)
+def _stages(A, b, sidx, h, y, K, Jn, yd, ys, i_start, ode):
+    """Fill ``K[i_start..s]`` of a step from ``y`` with the nodes' coefficients ``Jn`` and
+    delayed values ``yd``; return the new state (in ``ys``)."""
+    s = b.size
+    n = y.size
+    for i in range(i_start, s + 1):
+        for c in range(n):
+            acc = 0.0
+            for j in range(i):
+                w = A[i, j] if i < s else b[j]
+                acc += w * K[j, c]
+            ys[c] = y[c] + h * acc
+        k = sidx[i - 1]
+        _derivative(Jn[k], ys, ys if ode else yd[k], K[i])
+    return ys
+
+
+@njit(cache=True, nogil=True)
+def _dense(P, h, y, K, out):
+    """The step's continuous extension ``[y, h (P^T K)_0, ...]`` into ``out`` (d + 1, n)."""
+    n = y.size
+    out[0, :] = y
+    for k in range(P.shape[1]):
+        for c in range(n):
+            acc = 0.0
+            for j in range(K.shape[0]):
+                acc += P[j, k] * K[j, c]
+            out[k + 1, c] = h * acc
+
+
+@njit(cache=True, nogil=True)
+def _guess(tb, ih, coef, npieces, y, f0, binom, out):
+    """The predictor of an overlapping step (the previous piece continued, or the tangent)."""
+    h = tb[npieces + 1] - tb[npieces]
+    d1 = out.shape[0]
+    if npieces == 0:
+        out[:, :] = 0.0
+        out[0, :] = y
+        for c in range(y.size):
+            out[1, c] = h * f0[c]
+        return
+    r = h * ih[npieces - 1]
+    for j in range(d1):
+        rj = r**j
+        for c in range(y.size):
+            acc = 0.0
+            for i in range(d1):
+                acc += binom[j, i] * coef[npieces - 1, i, c]
+            out[j, c] = rj * acc
+
+
+@njit(cache=True, nogil=True)
+def _make_room(tb, ih, coef, npieces, window):
+    """Drop pieces older than the window, or grow the storage (as DenseHistory does)."""
+    cap = coef.shape[0]
+    if math.isfinite(window):
+        cut = tb[npieces] - window
+        j = np.searchsorted(tb[: npieces + 1], cut, side="right") - 1
+        if j >= cap // 4:
+            keep = npieces - j
+            coef[:keep] = coef[j:npieces].copy()
+            tb[: keep + 1] = tb[j : npieces + 1].copy()
+            ih[:keep] = ih[j:npieces].copy()
+            return tb, ih, coef, keep, True
+    tb2 = np.zeros(2 * cap + 1)
+    ih2 = np.zeros(2 * cap)
+    coef2 = np.zeros((2 * cap, coef.shape[1], coef.shape[2]))
+    tb2[: npieces + 1] = tb[: npieces + 1]
+    ih2[:npieces] = ih[:npieces]
+    coef2[:npieces] = coef[:npieces]
+    return tb2, ih2, coef2, npieces, False
+
+
+@njit(cache=True, nogil=True)
+def _delayed_times(t, h, nodes, tau_kind, tau_par, window, times, td, info):
+    """Stage times and clamped delayed times of the step from `t`; a status, the overlap."""
+    latest = -math.inf
+    earliest = math.inf
+    for k in range(nodes.size):
+        tk = t + nodes[k] * h
+        times[k] = tk
+        tau = _tau(tk, tau_kind, tau_par)
+        if not (tau >= -_NEG_TAU * max(1.0, abs(tk))) or not math.isfinite(tau):
+            info[6], info[7] = tau, tk
+            return BAD_TAU, False
+        a = min(tk - tau, tk)
+        td[k] = a
+        latest = max(latest, a)
+        earliest = min(earliest, a)
+    if math.isfinite(window) and earliest < t - window * (1 + 1e-12):
+        info[6], info[7] = earliest, t
+        return TOO_OLD, False
+    return OK, latest > t
+
+
+@njit(cache=True, nogil=True)
+def _attempt(rk, coefficients, delay, hist, t, h, t_new, y, K, sc, rtol, atol, work, info):
+    """One try of the step ``t -> t_new``: (status, error norm, converged, slot filled); the
+    new state and its error scale are left in ``work``."""
+    A, b, e, P, nodes, sidx, binom = rk
+    const, omegas, phases, terms, switches, values = coefficients
+    tau_kind, tau_par, window, ode = delay
+    tb, ih, coef, npieces, y0 = hist
+    times, td, Jn, yd, ys, sc_new, ev = work
+    status, overlap = OK, False
+    if ode:
+        for k in range(nodes.size):
+            times[k] = t + nodes[k] * h
+    else:
+        status, overlap = _delayed_times(t, h, nodes, tau_kind, tau_par, window, times, td, info)
+        if status != OK:
+            return status, 0.0, False, False
+    for k in range(nodes.size):
+        _coefficients(times[k], const, omegas, phases, terms, switches, values, Jn[k])
+    s = b.size
+    converged = True
+    if not overlap:
+        if not ode:
+            for k in range(nodes.size):
+                _value(td[k], tb, ih, coef, npieces, False, y0, yd[k])
+        _stages(A, b, sidx, h, y, K, Jn, yd, ys, 1, ode)
+        info[2] += s
+    else:
+        tb[npieces + 1] = t_new
+        ih[npieces] = 1.0 / (t_new - tb[npieces])
+        slot = coef[npieces]
+        _guess(tb, ih, coef, npieces, y, K[0], binom, slot)
+        y_prev = slot.sum(axis=0)
+        i_over = s
+        for i in range(s, 0, -1):
+            if td[sidx[i - 1]] > t:
+                i_over = i
+        i_start = 1
+        d_old = math.inf
+        converged = False
+        for it in range(_FP_MAX):
+            for k in range(nodes.size):
+                _value(td[k], tb, ih, coef, npieces, True, y0, yd[k])
+            _stages(A, b, sidx, h, y, K, Jn, yd, ys, i_start, False)
+            info[2] += s + 1 - i_start
+            if it:
+                info[5] += 1
+            _dense(P, h, y, K, slot)
+            for c in range(ys.size):
+                ev[c] = ys[c] - y_prev[c]
+                sc_new[c] = atol[c] + rtol * abs(ys[c])
+            dnorm = _rms_scaled(ev, sc_new)
+            if not math.isfinite(dnorm):
+                break
+            if it:
+                rho = dnorm / d_old if d_old > 0 else 0.0
+                if rho >= 1.0:
+                    break
+                if dnorm * rho <= _FP_TOL * (1.0 - rho):
+                    converged = True
+                    break
+            d_old = dnorm
+            y_prev[:] = ys
+            i_start = i_over
+    for c in range(ys.size):
+        sc_new[c] = abs(ys[c]) * rtol + atol[c]
+        acc = 0.0
+        for j in range(s + 1):
+            acc += e[j] * K[j, c]
+        ev[c] = h * acc
+    for c in range(ys.size):
+        sc_c = max(sc[c], sc_new[c])
+        ev[c] = ev[c] / sc_c
+    acc = 0.0
+    for c in range(ys.size):
+        acc += ev[c] * ev[c]
+    return OK, math.sqrt(acc / ys.size), converged, overlap
+
+
+@njit(cache=True, nogil=True)
+def _initial_step(rk, coefficients, delay, hist, t0, tf, y0, f0, rtol, atol, max_step, work, q1):
+    """The first step, as RungeKuttaDDE._initial_step chooses it (a status and the step)."""
+    nodes = rk[4]
+    const, omegas, phases, terms, switches, values = coefficients
+    tau_kind, tau_par, window, ode = delay
+    tb, ih, coef, npieces, yh = hist
+    times, td, Jn, yd, ys, sc0, ev = work
+    span = tf - t0
+    for c in range(y0.size):
+        sc0[c] = atol[c] + abs(y0[c]) * rtol
+    d0 = _rms_scaled(y0, sc0)
+    d1 = _rms_scaled(f0, sc0)
+    h0 = 1e-6 if d0 < 1e-5 or d1 < 1e-5 else 0.01 * d0 / d1
+    h0 = min(h0, span)
+    y1 = y0 + h0 * f0
+    if ode:
+        yd[0, :] = y1
+    else:
+        t1 = t0 + h0
+        tau = _tau(t1, tau_kind, tau_par)
+        a = min(t1 - tau, t1)
+        overlap = a > t0
+        if overlap:
+            tb[1] = t1
+            ih[0] = 1.0 / h0
+            _guess(tb, ih, coef, 0, y0, f0, rk[6], coef[0])
+        _value(a, tb, ih, coef, 0, overlap, yh, yd[0])
+    _coefficients(t0 + h0, const, omegas, phases, terms, switches, values, Jn[0])
+    f1 = np.empty_like(y0)
+    _derivative(Jn[0], y1, yd[0], f1)
+    d2 = _rms_scaled(f1 - f0, sc0) / h0
+    if not math.isfinite(d2):
+        h1 = h0
+    elif d1 <= 1e-15 and d2 <= 1e-15:
+        h1 = max(1e-6, h0 * 1e-3)
+    else:
+        h1 = (0.01 / max(d1, d2)) ** (1 / q1)
+    return min(100 * h0, h1, span, max_step)
+
+
+@njit(cache=True, nogil=True)
+def _next_size(h, err, err_old, rejected, h_natural, on_stop, held, pairs, beta, expo1, max_step):
+    """PI control of the next step (RungeKuttaDDE._next_step_size): (h, err_old, held)."""
+    if err == 0.0:
+        factor = _MAX_FACTOR
+    else:
+        factor = min(_MAX_FACTOR, _SAFETY * err_old**beta / err**expo1)
+    if rejected:
+        factor = min(1.0, factor)
+    err_old = max(err, 1e-4)
+    h_next = h * factor
+    hold = pairs and not (held or rejected or on_stop) and h_next >= h
+    if hold:
+        h_next = h
+    elif on_stop and h_next < h_natural:
+        h_next = min(h_natural, max(h_next, 0.2 * h_natural))
+    return min(h_next, max_step), err_old, hold
+
+
+@njit(cache=True, nogil=True)
+def _fill(t_eval, filled, t, t_new, slot, y_out):
+    """The output points in ``(t, t_new]`` from the step's continuous extension."""
+    d = slot.shape[0] - 1
+    while filled < t_eval.size and t_eval[filled] <= t_new:
+        th = (t_eval[filled] - t) / (t_new - t)
+        for c in range(slot.shape[1]):
+            v = slot[d, c]
+            for j in range(d - 1, -1, -1):
+                v = v * th + slot[j, c]
+            y_out[c, filled] = v
+        filled += 1
+    return filled
+
+
+@njit(cache=True, nogil=True)
+def step_loop(rk, coefficients, delay, y0, span, tol, limits, bps, t_eval, pairs, y_out, info):
+    """Step one trace from ``span[0]`` to ``span[1]``, filling ``y_out[:, i]`` at ``t_eval``.
+
+    ``rk = (A, b, e, P, nodes, sidx, binom)`` with ``q1`` and the exponents in ``tol``;
+    ``tol = (rtol, atol (n,), atol_scalar, q1)``; ``limits = (max_step, first_step (nan: none),
+    blowup, max_steps)``.  Returns a status code; ``info`` receives t reached, points filled,
+    nfev, naccept, nreject, nfixed_point, two numbers for the message and the stored pieces.
+    """
+    A, b, e, P, nodes, sidx, binom = rk
+    const, omegas, phases, terms, switches, values = coefficients
+    tau_kind, tau_par, window, ode = delay
+    rtol, atol, atol_scalar, q1 = tol
+    max_step, first_step, blowup, max_steps = limits
+    t0, tf = span
+    n, s, m, d1 = y0.size, b.size, nodes.size, P.shape[1] + 1
+    beta = 0.2 / q1
+    expo1, expo = 1.0 / q1 - 0.75 * beta, -1.0 / q1
+    cap = 64
+    tb, ih, coef = np.zeros(cap + 1), np.zeros(cap), np.zeros((cap, d1, n))
+    tb[0] = t0
+    npieces = 0
+    work = (np.empty(m), np.empty(m), np.empty((m, n, 2 * n + 1)), np.empty((m, n)),
+            np.empty(n), np.empty(n), np.empty(n))  # fmt: skip
+    K = np.zeros((s + 1, n))
+    y = y0.copy()
+    filled = 0
+    while filled < t_eval.size and t_eval[filled] <= t0:
+        y_out[:, filled] = y0
+        filled += 1
+    info[:] = 0.0
+    info[0], info[1] = t0, filled
+    # f(t0): the delayed state is the constant history
+    Jn, yd = work[2], work[3]
+    _coefficients(t0, const, omegas, phases, terms, switches, values, Jn[0])
+    _derivative(Jn[0], y, y, K[0])
+    info[2] = 1
+    for c in range(n):
+        if not math.isfinite(K[0, c]):
+            return START
+    if math.isnan(first_step):
+        hist = (tb, ih, coef, 0, y0)
+        h = _initial_step(rk, coefficients, delay, hist, t0, tf, y0, K[0].copy(), rtol, atol,
+                          max_step, work, q1)  # fmt: skip
+        info[2] += 1
+    else:
+        h = min(first_step, tf - t0, max_step)
+    sc = np.abs(y0) * rtol + atol
+    ip = 0
+    t_stop = bps[0] if bps.size else tf
+    t = t0
+    err_old, held = 1e-4, False
+    nonfinite_at = math.nan
+    while True:
+        h_natural, rejected = h, False
+        while True:
+            min_step = 10.0 * (np.nextafter(t, math.inf) - t)
+            if h < min_step:
+                info[0], info[6] = t, min_step
+                if not math.isnan(nonfinite_at):
+                    info[6] = nonfinite_at
+                    return NONFINITE
+                return MIN_STEP
+            if t + h >= t_stop:
+                h = t_stop - t
+                t_new = t_stop
+            else:
+                t_new = t + h
+            hist = (tb, ih, coef, npieces, y0)
+            status, err, converged, filled_slot = _attempt(
+                rk, coefficients, delay, hist, t, h, t_new, y, K, sc, rtol, atol, work, info
+            )
+            if status != OK:
+                info[0] = t
+                return status
+            if not math.isfinite(err):
+                nonfinite_at = t_new
+                h *= 0.25
+            else:
+                nonfinite_at = math.nan
+                if not converged:
+                    h *= 0.5
+                elif err <= 1.0:
+                    break
+                else:
+                    h *= max(_MIN_FACTOR, _SAFETY * err**expo)
+            rejected = True
+            info[4] += 1
+        # accept: store the continuous extension, fill the output, move on
+        y_new, sc_new = work[4], work[5]
+        if not filled_slot:
+            tb[npieces + 1] = t_new
+            ih[npieces] = 1.0 / (t_new - t)
+            _dense(P, h, y, K, coef[npieces])
+        filled = _fill(t_eval, filled, t, t_new, coef[npieces], y_out)
+        npieces += 1
+        if npieces >= coef.shape[0]:
+            tb, ih, coef, npieces, _ = _make_room(tb, ih, coef, npieces, window)
+        info[3] += 1
+        K[0, :] = K[s]
+        y[:] = y_new
+        sc[:] = sc_new
+        t = t_new
+        info[0], info[1], info[8] = t, filled, npieces
+        if atol_scalar:
+            ymax = (sc_new.max() - atol[0]) / rtol
+        else:
+            ymax = np.abs(y_new).max()
+        if ymax > blowup:
+            info[6] = ymax
+            return BLOWUP
+        h, err_old, held = _next_size(h, err, err_old, rejected, h_natural, t_new == t_stop,
+                                      held, pairs, beta, expo1, max_step)  # fmt: skip
+        while ip < bps.size and bps[ip] <= t:
+            ip += 1
+        t_stop = bps[ip] if ip < bps.size else tf
+        if t >= tf:
+            return OK
+        if info[3] >= max_steps:
+            return MAX_STEPS
