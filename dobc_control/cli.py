@@ -1,4 +1,5 @@
-"""The ``dobc-control`` command: ``demo`` (the paper's example) and ``design SPEC.toml``.
+"""The ``dobc-control`` command: ``demo`` (the paper's example), ``design SPEC.toml`` and
+``warmup`` (compile the simulation kernel).
 
 Every error a user can cause (a bad spec, an infeasible LMI, an output folder in the way) is
 printed as one line on stderr with exit status 2; no traceback.
@@ -43,9 +44,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         if args.command == "demo":
             run_demo(args)
+        elif args.command == "warmup":
+            run_warmup(args)
         else:
             run_design(args)
-    except (CLIError, DesignError, ValueError, OSError) as exc:
+    except (CLIError, DesignError, ValueError, OSError, ImportError) as exc:
         message = " ".join(str(exc).split())
         print(f"dobc-control: error: {message}", file=sys.stderr)
         return 2
@@ -75,6 +78,10 @@ def _parser() -> argparse.ArgumentParser:
     design.add_argument("--out", default="dobc-results", help="output folder (default %(default)s)")
     design.add_argument("--force", action="store_true", help="write into a non-empty folder")
     design.add_argument("--quiet", action="store_true", help="no progress display")
+    sub.add_parser(
+        "warmup",
+        help="compile the simulation kernel ahead of use (needs the 'fast' extra: numba)",
+    )
     return parser
 
 
@@ -122,6 +129,16 @@ def run_demo(args: argparse.Namespace) -> dict[str, Any]:
     )
     print(f"Results written to {out}/")
     return report
+
+
+def run_warmup(args: argparse.Namespace) -> float:
+    """Compile the DDE kernel (:func:`dobc_control.dde.kernel.warmup`) and say how long it took."""
+    from .dde import kernel
+
+    print("Compiling the simulation kernel (numba); the first time takes a while...")
+    seconds = kernel.warmup()
+    print(f"The kernel is ready ({seconds:.1f} s); simulate and monte_carlo will use it.")
+    return seconds
 
 
 def run_design(args: argparse.Namespace) -> dict[str, Any]:

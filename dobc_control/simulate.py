@@ -25,6 +25,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from ._validation import as_vector, require_model
 from .dde import LinearRHS, solve_dde
+from .dde.kernel import check_engine
 from .design import ControllerObserver
 from .performance import HinfPerformance
 from .performance_signals import PerformanceInput
@@ -178,31 +179,16 @@ class ClosedLoopRHS(LinearRHS):
         self._M_joint[:, : 2 * N] = self._M
         self._terms = _sinusoid_expansion(loop.F, self._G, N)
 
-    def kernel_form(self):
-        """The coefficients in the compiled kernel's layout (:mod:`dobc_control.dde.kernel`):
-        a :class:`~dobc_control.dde.kernel.KernelForm`, or why there is none (a string).
-
-        F(t) as a sum of sinusoids gives the sines of :meth:`stage_joint`; a
-        :class:`~dobc_control.profiles.PiecewiseConstantUncertainty` its held values mapped
-        onto ``[A | A_d]``.
-        """
-        from .dde.kernel import KernelForm
-        from .profiles import PiecewiseConstantUncertainty
+    def kernel_form(self, F: Any = None):
+        """The coefficients in the compiled kernel's layout (:func:`dobc_control.dde.kernel.
+        loop_form`), with the loop's own F or the given one; or why there are none (a string)."""
+        from .dde.kernel import loop_form
 
         if self.disturbance is not None:
             return "the loop has a Python input signal (a disturbance d(t) or w(t))"
-        F, N = self.loop.F, self.loop.size
-        if F is None:
-            return KernelForm.of(self._M_joint)
-        if self._terms is not None:
-            omegas, phases, G_terms = self._terms
-            return KernelForm.of(self._M_joint, omegas, phases, G_terms.reshape(-1, N, 2 * N + 1))
-        if isinstance(F, PiecewiseConstantUncertainty):
-            flat = F.values.reshape(F.values.shape[0], -1) @ self._G
-            values = np.zeros((flat.shape[0], N, 2 * N + 1))
-            values[:, :, : 2 * N] = flat.reshape(-1, N, 2 * N)
-            return KernelForm.of(self._M_joint, switches=F.switches, values=values)
-        return "F(t) is a Python function (the kernel runs the forms of dobc_control.profiles)"
+        F, N = (self.loop.F if F is None else F), self.loop.size
+        terms = self._terms if F is self.loop.F else _sinusoid_expansion(F, self._G, N)
+        return loop_form(self._M_joint, self._G, F, terms)
 
     def __call__(self, t: float, z: NDArray, z_delayed: NDArray) -> NDArray:
         loop = self.loop
@@ -427,6 +413,7 @@ def simulate(
     method: str = "auto",
     w: Callable[[float], ArrayLike] | None = None,
     performance: HinfPerformance | None = None,
+    engine: str = "auto",
 ) -> ClosedLoopResponse:
     r"""Simulate the closed loop with the plant's true delay ``plant.tau`` and uncertainty ``F``.
 
@@ -483,6 +470,15 @@ def simulate(
         The channel of `w`; default the design's own (``design.performance``, set by
         ``dobc_design(..., performance=...)``). Give it to drive a plain design through the
         same channel.
+    engine : {"auto", "numpy", "numba"}
+        The DDE stepper's engine (:mod:`dobc_control.dde.kernel`): ``"numba"`` the compiled
+        kernel (the same method; ``pip install "dobc-control[fast]"``), for F(t) and tau(t)
+        of the forms of :mod:`dobc_control.profiles`, no `disturbance` or `w` signal, a
+        constant `history` and an explicit method (a stiff loop under ``method="auto"`` takes
+        Radau IIA, which only the numpy engine runs); otherwise an error saying why.
+        ``"auto"`` (default): the kernel when numba is installed, the loop is one it runs and
+        it is already compiled (in this process, or on disk after ``dobc-control warmup``),
+        else the numpy stepper.
 
     Returns
     -------
@@ -494,6 +490,7 @@ def simulate(
         ``resp.plot()`` draws the grouped figure of :func:`~dobc_control.plot_response`.
     """
     T = _checked_horizon(T)
+    check_engine(engine)
     loop = closed_loop(plant, exo, design, exo_in_state=disturbance is None)
     n, m, q = loop.n, loop.m, loop.q
     x0 = as_vector(x0, "x0", n)
@@ -530,6 +527,7 @@ def simulate(
         atol=atol,
         t_eval=t_eval,
         **({"tau_max": plant.tau_max} if callable(plant.tau) else {}),
+        engine=engine,
     )
     return _response(loop, sol, d_signal, plant, design, w_input)
 

@@ -39,7 +39,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from .._validation import as_vector, positive_int, require_model
-from ..dde import LinearRHS, solve_dde_traces
+from ..dde import LinearRHS, kernel, solve_dde_traces
 from ..design import ControllerObserver
 from ..profiles import (
     PiecewiseConstantUncertainty,
@@ -168,6 +168,7 @@ class _BatchJob:
     tau_max: float
     rtol: float
     atol: float
+    engine: str = "numpy"
 
 
 @dataclass
@@ -203,12 +204,22 @@ class _BatchLoopRHS(LinearRHS):
 
     def __init__(self, loop: ClosedLoop, uncertainties: Sequence[Any] | None) -> None:
         F = None if uncertainties is None else stack_uncertainties(uncertainties)
+        self._profiles = None if uncertainties is None else list(uncertainties)
+        self._loop = loop
         self.loop = replace(loop, F=F)
         self._coefficients = ClosedLoopRHS(self.loop)
         self._mapped = None
 
     def stage_matrices(self, times: NDArray) -> tuple[NDArray, NDArray, NDArray | None]:
         return self._coefficients.stage_matrices(times)
+
+    def kernel_forms(self) -> list:
+        """Each trace's coefficients in the compiled kernel's layout (or why there are none):
+        the loop with that trace's own F (:meth:`ClosedLoopRHS.kernel_form`)."""
+        rhs = ClosedLoopRHS(self._loop)
+        if self._profiles is None:
+            return [rhs.kernel_form()]
+        return [rhs.kernel_form(F) for F in self._profiles]
 
     def stage_operators(self, times: NDArray) -> _LoopOperators:
         """The loop's terms at per-trace stage times (m, B), without forming A(t) and A_d(t)."""
@@ -310,6 +321,7 @@ def _run_batch(job: _BatchJob) -> _BatchResult:
         # order 2 (where t - tau_b(t) meets t0 or a switch), as solve_dde's batch default: the
         # higher orders cost more to locate than the error control spends on them
         track_discontinuities=2,
+        engine=job.engine,
     )
     z = np.full((B, N, job.t_eval.size), np.nan)
     got = np.asarray(sol.y).reshape(B, N, -1)
@@ -376,6 +388,7 @@ def monte_carlo(
     keep: Literal["traces", "summaries"] = "traces",
     store: str | os.PathLike | None = None,
     resume: bool = True,
+    engine: str = "auto",
 ):
     """Simulate `n` traces of the closed loop across the uncertainty set and delay bounds.
 
@@ -411,6 +424,14 @@ def monte_carlo(
     resume : bool
         If `store` already holds this campaign (the same parameters and seed in its manifest),
         compute only the batches it lacks; False refuses an existing store.
+    engine : {"auto", "numpy", "numba"}
+        The stepper's engine (:mod:`dobc_control.dde.kernel`): ``"numba"`` runs every trace
+        through the compiled kernel (the same method as the numpy engine's traces; ``pip
+        install "dobc-control[fast]"``). ``"auto"`` (default) takes the kernel when numba is
+        installed and either it is already compiled (in this process or on disk, e.g. after
+        ``dobc-control warmup``) or the campaign has at least
+        :data:`~dobc_control.dde.kernel.AUTO_COLD_TRACES` (2000) traces, which pay for a cold
+        compile; otherwise the numpy engine.
 
     Returns
     -------
@@ -427,7 +448,8 @@ def monte_carlo(
         For bad arguments, or a `store` that holds a different campaign (the message names the
         parameters that differ).
     ImportError
-        If `store` is given and pyarrow is not installed.
+        If `store` is given and pyarrow is not installed, or under ``engine="numba"``
+        without numba (naming the extra to install).
     """
     n = positive_int(n, "n")
     batch_size = positive_int(batch_size, "batch_size")
@@ -443,6 +465,7 @@ def monte_carlo(
     T = float(T)
     if not (np.isfinite(T) and T > 0):
         raise ValueError(f"T must be a positive horizon in seconds; got {T!r}")
+    engine = _resolved_engine(engine, n)
     loop = closed_loop(plant, exo, design)
     loop = _without_callables(loop)
     z0 = _initial_state(loop, exo, design, x0, xi0, dhat0, xi_hat0)
@@ -452,7 +475,7 @@ def monte_carlo(
         else np.asarray(t_eval, dtype=float)
     )
     samples = sample_traces(plant, n, seed, T=T, kinds=kinds)
-    settings = (z0, T, times, plant.tau_max, rtol, atol)
+    settings = (z0, T, times, plant.tau_max, rtol, atol, engine)
     jobs = _batch_jobs(loop, samples, settings, batch_size, keep == "traces" or store is not None)
     done: set[int] = set()
     if store is not None:
@@ -469,6 +492,13 @@ def monte_carlo(
     if keep == "summaries":
         return _summary_table(samples, collected.summary)
     return _response(loop, plant, samples, times, collected.z, collected.summary, design)
+
+
+def _resolved_engine(engine: str, n: int) -> str:
+    """The engine every batch uses: "auto" decided once here (the rule of `monte_carlo`)."""
+    engine = kernel.check_engine(engine)
+    large = n >= kernel.AUTO_COLD_TRACES
+    return "numba" if kernel.use_kernel(engine, None, large) else "numpy"
 
 
 def _batch_jobs(loop, samples, settings, batch_size, return_traces) -> list[_BatchJob]:

@@ -30,22 +30,24 @@ OK, BLOWUP, MIN_STEP, NONFINITE, MAX_STEPS, TOO_OLD, BAD_TAU, START = range(8)
 
 
 @njit(cache=True, nogil=True)
-def _coefficients(t, const, omegas, phases, terms, switches, values, out):
-    """``out = [A | A_d | c](t)``: constant part, sines, piecewise constant part."""
+def _coefficients(t, coefficients, out):
+    """``out = [A | A_d | c](t)``: constant part, sines, piecewise constant part (the last two
+    on the entries ``rows x cols`` that vary)."""
+    const, omegas, phases, terms, switches, values, rows, cols = coefficients
     N, M = const.shape
     for r in range(N):
         for c in range(M):
             out[r, c] = const[r, c]
     for j in range(omegas.size):
         s = math.sin(omegas[j] * t + phases[j])
-        for r in range(N):
-            for c in range(M):
-                out[r, c] += s * terms[j, r, c]
+        for r in range(rows.size):
+            for c in range(cols.size):
+                out[rows[r], cols[c]] += s * terms[j, r, c]
     if values.shape[0] > 0:
         k = np.searchsorted(switches, t, side="right")
-        for r in range(N):
-            for c in range(M):
-                out[r, c] += values[k, r, c]
+        for r in range(rows.size):
+            for c in range(cols.size):
+                out[rows[r], cols[c]] += values[k, r, c]
 
 
 @njit(cache=True, nogil=True)
@@ -199,7 +201,6 @@ def _attempt(rk, coefficients, delay, hist, t, h, t_new, y, K, sc, rtol, atol, w
     """One try of the step ``t -> t_new``: (status, error norm, converged, slot filled); the
     new state and its error scale are left in ``work``."""
     A, b, e, P, nodes, sidx, binom = rk
-    const, omegas, phases, terms, switches, values = coefficients
     tau_kind, tau_par, window, ode = delay
     tb, ih, coef, npieces, y0 = hist
     times, td, Jn, yd, ys, sc_new, ev = work
@@ -212,7 +213,7 @@ def _attempt(rk, coefficients, delay, hist, t, h, t_new, y, K, sc, rtol, atol, w
         if status != OK:
             return status, 0.0, False, False
     for k in range(nodes.size):
-        _coefficients(times[k], const, omegas, phases, terms, switches, values, Jn[k])
+        _coefficients(times[k], coefficients, Jn[k])
     s = b.size
     converged = True
     if not overlap:
@@ -276,11 +277,9 @@ def _attempt(rk, coefficients, delay, hist, t, h, t_new, y, K, sc, rtol, atol, w
 @njit(cache=True, nogil=True)
 def _initial_step(rk, coefficients, delay, hist, t0, tf, y0, f0, rtol, atol, max_step, work, q1):
     """The first step, as RungeKuttaDDE._initial_step chooses it (a status and the step)."""
-    nodes = rk[4]
-    const, omegas, phases, terms, switches, values = coefficients
-    tau_kind, tau_par, window, ode = delay
-    tb, ih, coef, npieces, yh = hist
-    times, td, Jn, yd, ys, sc0, ev = work
+    tau_kind, tau_par, ode = delay[0], delay[1], delay[3]
+    tb, ih, coef, yh = hist[0], hist[1], hist[2], hist[4]
+    Jn, yd, sc0 = work[2], work[3], work[5]
     span = tf - t0
     for c in range(y0.size):
         sc0[c] = atol[c] + abs(y0[c]) * rtol
@@ -301,7 +300,7 @@ def _initial_step(rk, coefficients, delay, hist, t0, tf, y0, f0, rtol, atol, max
             ih[0] = 1.0 / h0
             _guess(tb, ih, coef, 0, y0, f0, rk[6], coef[0])
         _value(a, tb, ih, coef, 0, overlap, yh, yd[0])
-    _coefficients(t0 + h0, const, omegas, phases, terms, switches, values, Jn[0])
+    _coefficients(t0 + h0, coefficients, Jn[0])
     f1 = np.empty_like(y0)
     _derivative(Jn[0], y1, yd[0], f1)
     d2 = _rms_scaled(f1 - f0, sc0) / h0
@@ -357,9 +356,8 @@ def step_loop(rk, coefficients, delay, y0, span, tol, limits, bps, t_eval, pairs
     blowup, max_steps)``.  Returns a status code; ``info`` receives t reached, points filled,
     nfev, naccept, nreject, nfixed_point, two numbers for the message and the stored pieces.
     """
-    A, b, e, P, nodes, sidx, binom = rk
-    const, omegas, phases, terms, switches, values = coefficients
-    tau_kind, tau_par, window, ode = delay
+    b, P, nodes = rk[1], rk[3], rk[4]
+    window = delay[2]
     rtol, atol, atol_scalar, q1 = tol
     max_step, first_step, blowup, max_steps = limits
     t0, tf = span
@@ -381,8 +379,8 @@ def step_loop(rk, coefficients, delay, y0, span, tol, limits, bps, t_eval, pairs
     info[:] = 0.0
     info[0], info[1] = t0, filled
     # f(t0): the delayed state is the constant history
-    Jn, yd = work[2], work[3]
-    _coefficients(t0, const, omegas, phases, terms, switches, values, Jn[0])
+    Jn = work[2]
+    _coefficients(t0, coefficients, Jn[0])
     _derivative(Jn[0], y, y, K[0])
     info[2] = 1
     for c in range(n):

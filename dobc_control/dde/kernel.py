@@ -236,7 +236,16 @@ class KernelForm:
             out += self.values[np.searchsorted(self.switches, times, side="right")]
 
     def arrays(self) -> tuple[NDArray, ...]:
-        return (self.const, self.omegas, self.phases, self.terms, self.switches, self.values)
+        """The kernel's arguments: the varying parts restricted to the rows and columns where
+        any of them is nonzero (the loop's uncertainty acts on the plant's rows only)."""
+        varying = np.concatenate([self.terms, self.values])
+        nonzero = np.any(varying != 0, axis=0)
+        rows = np.flatnonzero(nonzero.any(axis=1)).astype(np.int64)
+        cols = np.flatnonzero(nonzero.any(axis=0)).astype(np.int64)
+        pick = np.ix_(rows, cols)
+        terms = np.ascontiguousarray(self.terms[:, pick[0], pick[1]])
+        values = np.ascontiguousarray(self.values[:, pick[0], pick[1]])
+        return (self.const, self.omegas, self.phases, terms, self.switches, values, rows, cols)
 
 
 class LinearForm(LinearRHS):
@@ -279,7 +288,9 @@ class LinearForm(LinearRHS):
         if c is not None:
             const[:, 2 * n] = np.asarray(c, dtype=float).reshape(n)
         sines = list(sines)
-        terms = np.array([np.asarray(G, dtype=float) for _, _, G in sines]).reshape(-1, n, 2 * n + 1)
+        terms = np.array([np.asarray(G, dtype=float) for _, _, G in sines]).reshape(
+            -1, n, 2 * n + 1
+        )
         self.form = KernelForm.of(
             const, [w for w, _, _ in sines], [p for _, p, _ in sines], terms, switches, values
         )
@@ -298,6 +309,31 @@ class LinearForm(LinearRHS):
         J = np.empty((times.size, n, 2 * n + 1))
         self.form.joint(times, J)
         return J[:, :, :n], J[:, :, n : 2 * n], J[:, :, 2 * n]
+
+
+def loop_form(M_joint: NDArray, G: NDArray, F: object, terms) -> KernelForm | str:
+    """The closed loop's :class:`KernelForm` (:class:`~dobc_control.simulate.ClosedLoopRHS`).
+
+    `M_joint` is the constant ``[M_0 | M_1 P | 0]``, `G` maps the flattened F(t) onto
+    ``[A | A_d]`` and `terms` is F's expansion in sines (``None`` when F has none): F as a sum
+    of sinusoids gives those sines, a
+    :class:`~dobc_control.profiles.PiecewiseConstantUncertainty` its held values mapped by `G`.
+    Any other F is a reason (a string).
+    """
+    from ..profiles import PiecewiseConstantUncertainty
+
+    N = M_joint.shape[0]
+    if F is None:
+        return KernelForm.of(M_joint)
+    if terms is not None:
+        omegas, phases, G_terms = terms
+        return KernelForm.of(M_joint, omegas, phases, G_terms.reshape(-1, N, 2 * N + 1))
+    if isinstance(F, PiecewiseConstantUncertainty):
+        flat = F.values.reshape(F.values.shape[0], -1) @ G
+        values = np.zeros((flat.shape[0], N, 2 * N + 1))
+        values[:, :, : 2 * N] = flat.reshape(-1, N, 2 * N)
+        return KernelForm.of(M_joint, switches=F.switches, values=values)
+    return "F(t) is a Python function (the kernel runs the forms of dobc_control.profiles)"
 
 
 def delay_form(tau: object) -> tuple[int, NDArray] | None:
@@ -375,23 +411,28 @@ _MESSAGES = {
 }
 
 
-def _run(setup, form: KernelForm, tau: object, bps: NDArray, pairs: bool):
-    """One trace through the compiled loop: (status, message, y at t_eval, info)."""
+def _run(setup, form: KernelForm, tau: object, bps: NDArray, pairs: bool, trace=None):
+    """One trace through the compiled loop: (status, message, y at t_eval, info).
+
+    `trace` ``(y0, atol)`` gives a trace's own block of a batch's setup."""
     jit = _jit()
     kind, par = delay_form(tau)
     window = setup.window if setup.window is not None else np.inf
     delay = (kind, par, float(window), bool(kind == 0 and par[0] == 0.0))
-    n, te = setup.n, np.ascontiguousarray(setup.t_eval, dtype=float)
-    atol = np.ascontiguousarray(np.broadcast_to(np.asarray(setup.atol, dtype=float), (n,)))
-    tol = (float(setup.rtol), atol, isinstance(setup.atol, float), float(setup.method.error_estimator_order + 1))
+    y0, atol = (setup.y0, setup.atol) if trace is None else trace
+    # fresh writable arrays: a read-only one would be another signature, compiled again
+    y0 = np.array(y0, dtype=float)
+    n, te = y0.size, np.array(setup.t_eval, dtype=float)
+    atol = np.array(np.broadcast_to(np.asarray(atol, dtype=float), (n,)))
+    q1 = float(setup.method.error_estimator_order + 1)
+    tol = (float(setup.rtol), atol, isinstance(setup.atol, float), q1)
     first = np.nan if setup.first_step is None else float(setup.first_step)
     limits = (float(setup.max_step), first, float(setup.blowup), float(setup.max_steps))
     y_out = np.empty((n, te.size))
     info = np.zeros(9)
-    y0 = np.ascontiguousarray(setup.y0, dtype=float)
     status = jit.step_loop(
         _tableau(setup.method), form.arrays(), delay, y0, (setup.t0, setup.tf), tol, limits,
-        np.ascontiguousarray(bps, dtype=float), te, bool(pairs), y_out, info,
+        np.array(bps, dtype=float), te, bool(pairs), y_out, info,
     )  # fmt: skip
     t, x = float(info[0]), float(info[6])
     if status == jit.TOO_OLD:
@@ -405,9 +446,7 @@ def _run(setup, form: KernelForm, tau: object, bps: NDArray, pairs: bool):
         )
     message = None
     if status != jit.OK:
-        message = _MESSAGES[status].format(
-            x=x, t=t, blowup=setup.blowup, max_steps=setup.max_steps
-        )
+        message = _MESSAGES[status].format(x=x, t=t, blowup=setup.blowup, max_steps=setup.max_steps)
     return status, message, y_out[:, : int(info[1])], info
 
 
@@ -426,3 +465,87 @@ def solve(setup, bps: NDArray, bp_orders: NDArray):
         breakpoint_orders=bp_orders, stored_pieces=int(info[8]), status=0 if status == 0 else -1,
         message=message, success=status == 0,
     )  # fmt: skip
+
+
+def traces_reason(setup) -> str | None:
+    """Why the kernel cannot run a :func:`~dobc_control.dde.solve_dde_traces` problem."""
+    from ..profiles import DelayStack
+
+    if getattr(setup.fun, "kernel_forms", None) is None:
+        return f"fun is a {type(setup.fun).__name__} without kernel_forms() (per-trace forms)"
+    if callable(setup.history):
+        return "history is a Python function (a constant history only)"
+    if setup.delays.const is None and not isinstance(setup.delays.funcs[0], DelayStack):
+        return "tau is a Python function (constants or a profiles.DelayStack only)"
+    return None
+
+
+def solve_traces(setup, bps: list[tuple[NDArray, NDArray]]):
+    """:func:`~dobc_control.dde.solve_dde_traces` on the kernel: each trace its own run of the
+    compiled loop (the method of TraceStepper: no paired steps), results laid out as the numpy
+    engine's.  A failed trace fails the batch, whose output then ends where the first trace
+    to stop ended."""
+    from ..profiles import SinusoidalDelay
+    from .solver import DDEResult
+
+    B, delays = setup.batch, setup.delays
+    forms = list(setup.fun.kernel_forms())
+    forms = forms * B if len(forms) == 1 else forms
+    nb = setup.n // B
+    atol = np.broadcast_to(np.asarray(setup.atol, dtype=float), (setup.n,)).reshape(B, nb)
+    y0 = setup.y0.reshape(B, nb)
+    if delays.const is not None:
+        taus = [float(v) for v in delays.const]
+    else:
+        stack = delays.funcs[0]
+        columns = zip(stack.mean, stack.amplitude, stack.omega, stack.phase, strict=True)
+        taus = [SinusoidalDelay(*(float(v) for v in c)) for c in columns]
+    runs, failure, totals = [], None, np.zeros(9)
+    for b in range(B):
+        form = forms[b]
+        if isinstance(form, str):
+            raise KernelUnavailable(f"trace {b}: {form}")
+        status, message, y, info = _run(setup, form, taus[b], bps[b][0], False, (y0[b], atol[b]))
+        runs.append(y)
+        totals = np.maximum(totals, info) if b else info.copy()
+        totals[2] = totals[2] + info[2] if b else info[2]
+        if status != 0 and failure is None:
+            failure = f"{message} (trace {b})"
+    reached = min(y.shape[1] for y in runs)
+    lowest: dict[float, int] = {}
+    for times, orders in bps:
+        for t, o in zip(times.tolist(), orders.tolist(), strict=True):
+            lowest[t] = min(o, lowest.get(t, o))
+    merged = np.array(sorted(lowest))
+    ok = failure is None
+    return DDEResult(
+        t=setup.t_eval[:reached], y=np.concatenate([y[:, :reached] for y in runs]),
+        sol=None, nfev=int(totals[2]), naccept=int(totals[3]), nreject=int(totals[4]),
+        nfixed_point=int(totals[5]), breakpoints=merged,
+        breakpoint_orders=np.array([lowest[t] for t in merged.tolist()], dtype=int),
+        stored_pieces=int(totals[8]), status=0 if ok else -1,
+        message="The solver successfully reached the end of the integration interval."
+        if ok else failure, success=ok,
+    )  # fmt: skip
+
+
+def warmup() -> float:
+    """Compile the kernel (or load it from the on-disk cache); return the seconds it took.
+
+    Runs one short problem through each use of the kernel (a single run with paired steps and
+    a trace without), so that later calls find it compiled.  ``dobc-control warmup`` calls it.
+
+    Raises
+    ------
+    ImportError
+        Without numba (the message names the extra to install).
+    """
+    import time
+
+    from .solver import solve_dde
+
+    _require_numba()
+    start = time.perf_counter()
+    paul = LinearForm(np.zeros((1, 1)), -np.ones((1, 1)), sines=[(1.0, 0.0, np.zeros((1, 3)))])
+    solve_dde(paul, (0.0, 1.0), [1.0], 0.5, t_eval=[1.0], engine="numba")
+    return time.perf_counter() - start

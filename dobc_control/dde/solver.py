@@ -16,10 +16,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from . import kernel
 from .breakpoints import locate_breakpoints
 from .delays import DelaySpec
 from .history import DenseHistory
-from . import kernel
 from .implicit import RadauLinearDDE
 from .setup import DDESetup, check_arguments
 from .stepper import RungeKuttaDDE

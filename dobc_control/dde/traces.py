@@ -23,6 +23,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from . import kernel
 from .breakpoints import locate_trace_breakpoints
 from .delays import NEG_TAU, DelaySpec, clamp_delayed_times
 from .linear import LinearRHS
@@ -426,6 +427,8 @@ def solve_dde_traces(
     track_discontinuities: bool | int | None = None,
     blowup: float | None = None,
     max_steps: int = 500_000,
+    engine: str = "auto",
+    large: bool = False,
 ) -> DDEResult:
     """Integrate B traces of a linear DDE, each with its own step sizes.
 
@@ -436,6 +439,12 @@ def solve_dde_traces(
     meets the tolerance as its single run does.  ``track_discontinuities``
     defaults to ``True``, as for a single run: a trace's breakpoints cost no other trace a
     step.
+
+    ``engine`` is that of :func:`~dobc_control.dde.solve_dde`: the compiled kernel
+    (:mod:`dobc_control.dde.kernel`) runs each trace in turn when `fun` offers
+    ``kernel_forms()`` (one :class:`~dobc_control.dde.kernel.KernelForm` per trace) and the
+    delays are constants or a :class:`~dobc_control.profiles.DelayStack`; under ``"auto"`` when
+    it is compiled already or `large` says the batch pays for a cold compile.
 
     Returns
     -------
@@ -458,6 +467,7 @@ def solve_dde_traces(
         )
     if t_eval is None:
         raise ValueError("t_eval is required: the traces' steps do not share their times")
+    engine = kernel.check_engine(engine)
     setup = check_arguments(
         fun, t_span, history, tau, method=method, rtol=rtol, atol=atol, t_eval=t_eval,
         max_step=max_step, first_step=first_step, fixed_step=None, dense_output=False,
@@ -473,6 +483,8 @@ def solve_dde_traces(
         setup.t0, setup.tf, setup.discontinuities, setup.delays, setup.max_breakpoint_order,
         setup.tau_max, delay_at,
     )  # fmt: skip
+    if engine != "numpy" and kernel.use_kernel(engine, kernel.traces_reason(setup), large):
+        return kernel.solve_traces(setup, bps)
     stepper = TraceStepper(setup, [times for times, _ in bps])
 
     def result(status: int, message: str) -> DDEResult:
