@@ -275,7 +275,7 @@ class LinearForm(LinearRHS):
     >>> from dobc_control.dde.kernel import LinearForm
     >>> paul = LinearForm(np.zeros((1, 1)), -np.ones((1, 1)))
     >>> sol = solve_dde(paul, (0.0, 2.0), [1.0], 1.0, t_eval=[2.0], engine="numpy")
-    >>> bool(abs(sol.y[0, -1] - 0.5) < 1e-6)
+    >>> bool(abs(sol.y[0, -1] - (1 - 2 + 0.5)) < 1e-6)
     True
     """
 
