@@ -43,6 +43,7 @@ directory is read-only, in the user's cache directory (``NUMBA_CACHE_DIR`` is se
 
 from __future__ import annotations
 
+import functools
 import importlib.util
 import os
 import sys
@@ -391,6 +392,7 @@ def problem_reason(setup) -> str | None:
     return None
 
 
+@functools.cache
 def _tableau(rk) -> tuple:
     nodes, sidx = rk.stage_nodes()
     d1 = rk.degree() + 1
