@@ -30,9 +30,9 @@ import scipy.sparse as sp
 import dobc_control as dc
 from dobc_control.examples import fighter
 from dobc_control.lmi import solve as lmi_solve
-from dobc_control.lmi.theorem1.check import check_certificate
 from dobc_control.lmi.core.clarabel import problem_to_clarabel, solve_with_clarabel
 from dobc_control.lmi.core.data import Theorem1Data
+from dobc_control.lmi.theorem1.check import check_certificate
 from dobc_control.lmi.theorem1.model import build_theorem1_problem
 
 
