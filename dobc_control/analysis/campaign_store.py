@@ -3,9 +3,12 @@
 A store is a directory of Apache Parquet files, written as :func:`~dobc_control.monte_carlo`'s
 batches complete::
 
-    PATH/manifest.json                 the campaign's parameters and seed, and its batches
-    PATH/traces/batch-00012.parquet    one row per (trace, time): columns trace, time, signals
-    PATH/summaries/batch-00012.parquet one row per trace: kind, seed, peak, settling time, ...
+    PATH/manifest.json
+        the campaign's parameters and seed, and its batches
+    PATH/traces/batch-00012.parquet
+        one row per (trace, time): columns trace, time, signals
+    PATH/summaries/batch-00012.parquet
+        one row per trace: kind, seed, peak, settling time, ...
 
 Parquet, not Zarr: a batch holds traces of one kind (every other index), so in an N-D array
 chunked along traces it would scatter into chunks that other batches also write, and a chunk

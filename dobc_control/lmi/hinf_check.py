@@ -110,7 +110,8 @@ def hinf_columns(
     Only the x rows (first n) and the e rows (next q) are non-zero, and for (H9) also the rows
     `xdot` of the Schur complement of xdot in (S11)::
 
-        G_w = [Bw; P2 Bxi + H Bw; 0; (Bw on xdot)],   G_z = [X Cz' + Y' Dz'; V' Dz'; 0].
+        G_w = [Bw; P2 Bxi + H Bw; 0; (Bw on xdot)],
+        G_z = [X Cz' + Y' Dz'; V' Dz'; 0].
     """
     n, _, q, _, _ = data.sizes
     X, Y, P2, H = (np.asarray(certificate[k], dtype=float) for k in ("X", "Y", "P2", "H"))

@@ -1,0 +1,254 @@
+"""The built documentation, read in headless Chromium as a reader without a network reads it.
+
+Every page of the session's one docs build (the fixture ``docs_build`` of ``conftest.py``) is
+served from 127.0.0.1 and opened once; a request to any other address is refused, so a page that
+needs a CDN fails here. After MathJax has typeset a page, the check fails on:
+
+* visible raw TeX: text outside code containing ``\\(``, ``\\[`` or ``\\begin``;
+* display maths whose content is wider than its box, unless the box scrolls horizontally (and
+  nothing is cut off on the left, where a scroll bar cannot reach);
+* an internal link to a file that does not exist, or to an anchor that its page does not have;
+* an image that did not load;
+* a console error, an uncaught exception or a failed request;
+* on the narrative pages, a code block or a table wider than the column.
+
+Runs when Chromium is installed at /usr/bin/chromium (``.ci/run`` installs it from the Debian
+packages) and the ``playwright`` package is importable; Playwright's own browser download is not
+used.
+"""
+
+from __future__ import annotations
+
+import functools
+import html
+import http.server
+import re
+import threading
+import time
+from pathlib import Path
+from urllib.parse import unquote, urljoin, urlsplit
+
+import pytest
+
+CHROMIUM = Path("/usr/bin/chromium")
+if not CHROMIUM.is_file():
+    pytest.skip(
+        "the browser check of the docs needs Chromium at /usr/bin/chromium "
+        "(apt-get install chromium, as .ci/run does)",
+        allow_module_level=True,
+    )
+sync_api = pytest.importorskip(
+    "playwright.sync_api", reason="the browser check of the docs needs playwright (docs extra)"
+)
+
+TIMES: dict[str, float] = {}  # seconds per page, for the report of a slow run
+ARGS = [
+    "--headless",
+    "--no-sandbox",
+    "--disable-gpu",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+    "--no-first-run",
+]
+# Pages written as prose, whose code blocks and tables must fit the column (the generated API
+# pages and the highlighted sources show code lines up to the project's 100 columns).
+NARRATIVE = re.compile(r"^(index|getting_started|theory|findings|cli|api|internals|guide)\.html$")
+
+# One evaluation per page: wait for MathJax, then measure everything the check needs.
+INSPECT = """
+async (narrative) => {
+  const timeout = (ms) => new Promise((resolve) => setTimeout(resolve, ms));
+  if (document.querySelector("script[src*='mathjax']")) {
+    // the script is loaded asynchronously: wait for it, then for its first typesetting
+    const start = Date.now();
+    while (!(window.MathJax && MathJax.startup && MathJax.startup.promise)
+           && Date.now() - start < 20000) {
+      await timeout(25);
+    }
+    if (window.MathJax && MathJax.startup) {
+      await Promise.race([MathJax.startup.promise, timeout(20000)]);
+    }
+  }
+  const images = [...document.images];
+  images.forEach((img) => { img.loading = "eager"; });
+  await Promise.race([
+    Promise.all(images.map((img) => img.complete ? null : new Promise((resolve) => {
+      img.addEventListener("load", resolve); img.addEventListener("error", resolve);
+    }))),
+    timeout(10000),
+  ]);
+  const out = {tex: [], maths: [], images: [], wide: [], links: [], ids: []};
+  const skip = "pre, code, script, style, textarea, mjx-container, .highlight";
+  const walker = document.createTreeWalker(document.body, NodeFilter.SHOW_TEXT);
+  for (let node = walker.nextNode(); node; node = walker.nextNode()) {
+    const text = node.nodeValue;
+    if (!/\\\\\\(|\\\\\\[|\\\\begin/.test(text)) continue;
+    const parent = node.parentElement;
+    if (!parent || parent.closest(skip) || !parent.getClientRects().length) continue;
+    out.tex.push(text.trim().slice(0, 80));
+  }
+  for (const box of document.querySelectorAll('mjx-container[display="true"]')) {
+    const style = getComputedStyle(box);
+    const scrolls = style.overflowX === "auto" || style.overflowX === "scroll";
+    const left = box.getBoundingClientRect().left;
+    const parts = box.querySelectorAll("mjx-math, mjx-mtable, mjx-table, mjx-itable");
+    const leftmost = Math.min(...[...parts].map((el) => el.getBoundingClientRect().left));
+    const label = box.textContent.slice(0, 60) || box.innerHTML.slice(0, 60);
+    if (box.scrollWidth > box.clientWidth + 1 && !scrolls) {
+      out.maths.push(`wider than its box (${box.scrollWidth} > ${box.clientWidth} px), `
+        + `overflow-x ${style.overflowX}: ${label}`);
+    } else if (leftmost < left - 1) {
+      out.maths.push(`cut off on the left by ${Math.round(left - leftmost)} px: ${label}`);
+    }
+  }
+  for (const img of images) {
+    if (!img.complete || img.naturalWidth === 0) out.images.push(img.getAttribute("src"));
+  }
+  if (narrative) {
+    for (const el of document.querySelectorAll(".bd-article pre, .bd-article table")) {
+      const column = el.closest(".bd-article").clientWidth;
+      const width = el.tagName === "PRE" ? el.scrollWidth : el.getBoundingClientRect().width;
+      const visible = el.tagName === "PRE" ? el.clientWidth : column;
+      if (width > visible + 1 || width > column + 1) {
+        out.wide.push(`${el.tagName.toLowerCase()} ${Math.round(width)} px in a column of `
+          + `${column} px: ${el.textContent.trim().slice(0, 60)}`);
+      }
+    }
+  }
+  out.links = [...document.querySelectorAll("a[href]")].map((a) => a.href);
+  out.ids = [...document.querySelectorAll("[id], a[name]")].map((el) => el.id || el.name);
+  return out;
+}
+"""
+
+
+class _Quiet(http.server.SimpleHTTPRequestHandler):
+    def log_message(self, *args):
+        pass
+
+    def handle(self):
+        try:
+            super().handle()
+        except (BrokenPipeError, ConnectionResetError):
+            pass  # the browser left a page before one of its files was sent
+
+
+@pytest.fixture(scope="module")
+def site(docs_build):
+    assert docs_build.returncode == 0, f"the docs build failed:\n{docs_build.stderr[-3000:]}"
+    handler = functools.partial(_Quiet, directory=str(docs_build.html))
+    server = http.server.ThreadingHTTPServer(("127.0.0.1", 0), handler)
+    thread = threading.Thread(target=server.serve_forever, daemon=True)
+    thread.start()
+    yield docs_build.html, f"http://127.0.0.1:{server.server_address[1]}/"
+    server.shutdown()
+    server.server_close()
+
+
+def _ids_of(path: Path) -> set[str]:
+    """The anchors of a page that the browser did not visit (read from its HTML)."""
+    text = path.read_text(errors="replace")
+    return set(re.findall(r'\b(?:id|name)="([^"]+)"', text))
+
+
+def _failed(request) -> bool:
+    """A request that failed, other than one cancelled by the page itself (net::ERR_ABORTED)."""
+    return "ERR_ABORTED" not in (request.failure or "")
+
+
+def _source_links(root: Path, name: str, base: str) -> list[str]:
+    """The links of a highlighted source page (``_modules/``), read from its HTML."""
+    text = (root / name).read_text(errors="replace")
+    page = base + name
+    return [urljoin(page, html.unescape(h)) for h in re.findall(r'<a [^>]*href="([^"]+)"', text)]
+
+
+def _read_every_page(root: Path, base: str):
+    """Open every page (the highlighted sources of ``_modules/``, plain code with no maths or
+    images, are only read for their links); return the problems, anchors and links of each."""
+    every = sorted(
+        p.relative_to(root).as_posix()
+        for p in root.rglob("*.html")
+        if p.relative_to(root).parts[0] not in ("_sources", "_static")
+    )
+    pages = [name for name in every if not name.startswith("_modules/")]
+    problems: dict[str, list[str]] = {}
+    ids: dict[str, set[str]] = {}
+    links = {name: _source_links(root, name, base) for name in every if name not in pages}
+    with sync_api.sync_playwright() as p:
+        browser = p.chromium.launch(executable_path=str(CHROMIUM), args=ARGS)
+        context = browser.new_context(viewport={"width": 1280, "height": 900})
+        # offline: whatever is not served by this test is refused
+        context.route(
+            "**/*",
+            lambda r: r.continue_() if r.request.url.startswith(base) else r.abort(),
+        )
+        # the theme's colour mode, set as a reader's first visit leaves it
+        context.add_init_script("localStorage.setItem('mode', 'light')")
+        page = context.new_page()
+        errors: list[str] = []
+        page.on("console", lambda m: m.type == "error" and errors.append(f"console: {m.text}"))
+        page.on("pageerror", lambda exc: errors.append(f"exception: {exc}"))
+        page.on("requestfailed", lambda r: _failed(r) and errors.append(f"failed: {r.url}"))
+        page.on(
+            "response",
+            lambda r: r.status >= 400 and errors.append(f"HTTP {r.status}: {r.url}"),
+        )
+        for name in pages:
+            errors.clear()
+            started = time.perf_counter()
+            page.goto(base + name, wait_until="domcontentloaded", timeout=30000)
+            seen = page.evaluate(INSPECT, bool(NARRATIVE.match(name)))
+            found = list(errors)
+            found += [f"raw TeX: {t}" for t in seen["tex"]]
+            found += [f"display maths {m}" for m in seen["maths"]]
+            found += [f"image did not load: {src}" for src in seen["images"]]
+            found += [f"runs off the column: {w}" for w in seen["wide"]]
+            if found:
+                problems[name] = found
+            ids[name] = set(seen["ids"])
+            TIMES[name] = time.perf_counter() - started
+            links[name] = seen["links"]
+        browser.close()
+    return every, problems, ids, links
+
+
+def _broken_links(root: Path, base: str, ids, links) -> dict[str, list[str]]:
+    broken: dict[str, list[str]] = {}
+    for name, hrefs in links.items():
+        for href in set(hrefs):
+            if not href.startswith(base):
+                continue
+            parts = urlsplit(href)
+            target = unquote(parts.path[len(urlsplit(base).path) :]) or "index.html"
+            if target.endswith("/"):
+                target += "index.html"
+            if not (root / target).is_file():
+                broken.setdefault(name, []).append(f"no file: {href}")
+                continue
+            anchor = unquote(parts.fragment)
+            if anchor and target.endswith(".html"):
+                known = ids.get(target)
+                if known is None:
+                    known = ids[target] = _ids_of(root / target)
+                if anchor not in known:
+                    broken.setdefault(name, []).append(f"no anchor #{anchor} in {target}")
+    return broken
+
+
+def _report(found: dict[str, list[str]]) -> str:
+    lines = []
+    for name, items in sorted(found.items()):
+        lines.append(f"{name}:")
+        lines.extend(f"    {item}" for item in sorted(set(items))[:12])
+    return "\n".join(lines)
+
+
+def test_every_page_reads_well_offline(site):
+    root, base = site
+    pages, problems, ids, links = _read_every_page(root, base)
+    assert len(pages) > 50, pages  # the reference alone has a page per public name
+    assert not problems, "\n" + _report(problems)
+    broken = _broken_links(root, base, ids, links)
+    assert not broken, "\n" + _report(broken)
