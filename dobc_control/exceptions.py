@@ -26,7 +26,26 @@ def warn_user(message: str, category: type[Warning]) -> None:
 
 
 class DesignError(Exception):
-    """A design could not be produced."""
+    """A design could not be produced.
+
+    See Also
+    --------
+    InfeasibleLMIError : the LMI could not be certified.
+
+    Examples
+    --------
+    Theorem 1's delay-independent (14) cannot hold for a plant that every feedback loses at
+    some constant delay:
+
+    >>> import dobc_control as dc
+    >>> from dobc_control.examples import bounded_delay
+    >>> plant, exo = bounded_delay.plant(), bounded_delay.exosystem()
+    >>> try:
+    ...     dc.dobc_design(plant, exo, alpha=(1, 1, 1, 1))
+    ... except dc.DesignError as error:
+    ...     print(type(error).__name__)
+    InfeasibleLMIError
+    """
 
 
 class SlowObserverWarning(UserWarning):
@@ -35,6 +54,23 @@ class SlowObserverWarning(UserWarning):
     Issued by :func:`~dobc_control.dobc_design` when the slowest mode of W + L B V is more than
     ten times slower than that of the nominal loop A + Ad + B K: the estimate d_hat would lag the
     disturbance long after the state has settled.
+
+    See Also
+    --------
+    dobc_design : its ``observer_decay`` makes the observer faster.
+
+    Examples
+    --------
+    (14) alone (``observer_decay=0``) leaves the observer's speed free (see the findings):
+
+    >>> import warnings
+    >>> import dobc_control as dc
+    >>> from dobc_control.examples import fighter
+    >>> with warnings.catch_warnings(record=True) as caught:
+    ...     warnings.simplefilter("always")
+    ...     design = dc.dobc_design(fighter.plant(), fighter.exosystem(), observer_decay=0)
+    >>> any(issubclass(w.category, dc.SlowObserverWarning) for w in caught)
+    True
     """
 
 
@@ -64,6 +100,17 @@ class InfeasibleLMIError(DesignError):
         What went wrong, in words.
     solves : int or None
         How many LMI solves were spent (a search's count), when known.
+
+    Examples
+    --------
+    >>> import dobc_control as dc
+    >>> from dobc_control.examples import bounded_delay
+    >>> plant, exo = bounded_delay.plant(), bounded_delay.exosystem()
+    >>> try:
+    ...     dc.dobc_design(plant, exo, alpha=(1, 1, 1, 1))
+    ... except dc.InfeasibleLMIError as error:
+    ...     print(error.alpha, error.t is None or error.t >= 0)
+    (1.0, 1.0, 1.0, 1.0) True
     """
 
     def __init__(

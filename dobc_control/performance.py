@@ -43,6 +43,11 @@ class HinfPerformance:
     Bxi : array_like, shape (q, nw), optional
         How w enters the exosystem (zero by default: w does not excite the modelled part).
 
+    See Also
+    --------
+    dobc_design : ``performance=`` and ``gamma=`` give the composite design.
+    simulate : ``w=`` drives the loop through this channel.
+
     Examples
     --------
     >>> import numpy as np

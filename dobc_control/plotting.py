@@ -50,6 +50,28 @@ def plot_response(
         Units of the states, for their legend.
     title : str, optional
         The figure's title (default the response's).
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+
+    See Also
+    --------
+    ClosedLoopResponse.plot : the same, as a method of the response.
+    dobc_control.plotting.plot_states : the paper's Fig. 1 (the module has Figs. 2-3 too).
+
+    Examples
+    --------
+    >>> import matplotlib.pyplot as plt
+    >>> import dobc_control as dc
+    >>> from dobc_control.examples import fighter as f
+    >>> plant, exo = f.plant(), f.exosystem()
+    >>> design = dc.ControllerObserver.from_gains(plant, exo, f.K_PRINTED, f.L_PRINTED)
+    >>> resp = dc.simulate(plant, exo, design, 2.0, x0=f.X0, xi0=f.XI0)
+    >>> fig = dc.plot_response(resp, units=f.STATE_UNITS)
+    >>> len(fig.axes)
+    4
+    >>> plt.close(fig)
     """
     groups = list(_GROUPS if groups is None else groups)
     unknown = [g for g in groups if g not in _GROUPS]

@@ -43,11 +43,49 @@ _CHUNK = 65_536
 
 
 class RealisationWarning(UserWarning):
-    """The realised tau(t) or F(t) leaves the bounds (2) or (4) that the design assumed."""
+    """The realised tau(t) or F(t) leaves the bounds (2) or (4) that the design assumed.
+
+    See Also
+    --------
+    RealisationError : the same with ``simulate(..., strict=True)``.
+    RealisationChecker : the check.
+
+    Examples
+    --------
+    >>> import warnings
+    >>> import dobc_control as dc
+    >>> from dobc_control.examples import fighter as f
+    >>> exo = f.exosystem()
+    >>> design = dc.ControllerObserver.from_gains(f.plant(), exo, f.K_PRINTED, f.L_PRINTED)
+    >>> plant = f.plant(tau=lambda t: min(1.0, 0.5 + 0.8 * max(0.0, t - 20.0)))  # rate 0.8
+    >>> with warnings.catch_warnings(record=True) as caught:
+    ...     warnings.simplefilter("always")
+    ...     resp = dc.simulate(plant, exo, design, 21.0, x0=f.X0, xi0=f.XI0)
+    >>> any(issubclass(w.category, dc.RealisationWarning) for w in caught)
+    True
+    """
 
 
 class RealisationError(ValueError):
-    """The realised tau(t) or F(t) leaves the bounds (2) or (4) (``strict=True``)."""
+    """The realised tau(t) or F(t) leaves the bounds (2) or (4) (``strict=True``).
+
+    See Also
+    --------
+    RealisationWarning : the same without ``strict=True``.
+
+    Examples
+    --------
+    >>> import dobc_control as dc
+    >>> from dobc_control.examples import fighter as f
+    >>> exo = f.exosystem()
+    >>> design = dc.ControllerObserver.from_gains(f.plant(), exo, f.K_PRINTED, f.L_PRINTED)
+    >>> plant = f.plant(tau=lambda t: min(1.0, 0.5 + 0.8 * max(0.0, t - 20.0)))  # rate 0.8
+    >>> try:
+    ...     dc.simulate(plant, exo, design, 21.0, x0=f.X0, xi0=f.XI0, strict=True)
+    ... except dc.RealisationError as error:
+    ...     print(type(error).__name__)
+    RealisationError
+    """
 
 
 @dataclass(frozen=True)
@@ -78,6 +116,11 @@ class RealisationChecker:
         Slack allowed on each bound, relative to ``max(1, bound)``.
     batch : int
         How many scalar calls of :meth:`on_step` are queued before they are checked together.
+
+    See Also
+    --------
+    simulate : runs it over the whole horizon.
+    RealisationWarning, RealisationError : how a violation is reported.
 
     Examples
     --------

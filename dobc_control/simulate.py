@@ -70,6 +70,22 @@ class ClosedLoop:
     d_hat_map, u_map : ndarray, shape (m, n + q)
         d_hat and u as linear maps of (x, sigma): the observer's output and the controller's,
         read from the design's StateSpace matrices (:func:`loop_matrices`).
+
+    See Also
+    --------
+    closed_loop : builds it.
+    ClosedLoopRHS : its right-hand side, :meth:`rhs`.
+
+    Examples
+    --------
+    >>> import dobc_control as dc
+    >>> from dobc_control.examples import fighter
+    >>> plant, exo = fighter.plant(), fighter.exosystem()
+    >>> design = dc.ControllerObserver.from_gains(
+    ...     plant, exo, fighter.K_PRINTED, fighter.L_PRINTED)
+    >>> loop = dc.closed_loop(plant, exo, design)
+    >>> loop.size, loop.signal_groups["d_hat"]
+    (9, ['d_hat[0]', 'd_hat[1]'])
     """
 
     M0: NDArray
@@ -153,6 +169,24 @@ class ClosedLoopRHS(LinearRHS):
     :math:`A(t) z + A_d(t) z_d + c(t)` directly; :meth:`stage_matrices` gives the
     coefficients at all the stage times of a step at once, so that :func:`solve_dde` spends
     one product per stage.
+
+    See Also
+    --------
+    ClosedLoop.rhs : makes it.
+    solve_dde : integrates it.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> import dobc_control as dc
+    >>> from dobc_control.examples import fighter
+    >>> plant, exo = fighter.plant(), fighter.exosystem()
+    >>> design = dc.ControllerObserver.from_gains(
+    ...     plant, exo, fighter.K_PRINTED, fighter.L_PRINTED)
+    >>> rhs = dc.closed_loop(plant, exo, design).rhs()
+    >>> z = np.ones(9)
+    >>> rhs(0.0, z, z).shape
+    (9,)
     """
 
     def __init__(
@@ -349,6 +383,23 @@ def closed_loop(
 
     The observer is the design's own; `exo` must be the exosystem it was built on (same W, V),
     else a ValueError names `exo`.
+
+    See Also
+    --------
+    simulate : integrates this loop with the true delay and uncertainty.
+    harmonic_steady_state : its periodic steady state under a harmonic d.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> import dobc_control as dc
+    >>> from dobc_control.examples import fighter
+    >>> plant, exo = fighter.plant(), fighter.exosystem()
+    >>> design = dc.ControllerObserver.from_gains(
+    ...     plant, exo, fighter.K_PRINTED, fighter.L_PRINTED)
+    >>> loop = dc.closed_loop(plant, exo, design)
+    >>> loop.M0.shape, loop.M1.shape
+    ((9, 9), (9, 3))
     """
     _check_models(plant, exo, design)
     if design.W is None or design.V is None:
@@ -466,6 +517,25 @@ def simulate(
         default); states the whole closed loop. ``resp.success`` and ``resp.message`` report
         the stepper's verdict (False, with the time, if the loop blew up or ran out of steps).
         ``resp.plot()`` draws the grouped figure of :func:`~dobc_control.plot_response`.
+
+    See Also
+    --------
+    dobc_design : the design to simulate.
+    monte_carlo : many traces across the uncertainty set and the delay bounds.
+    closed_loop : the loop's matrices.
+    plot_response : the response at a glance.
+
+    Examples
+    --------
+    >>> import dobc_control as dc
+    >>> from dobc_control.examples import fighter
+    >>> plant, exo = fighter.plant(), fighter.exosystem()
+    >>> design = dc.ControllerObserver.from_gains(
+    ...     plant, exo, fighter.K_PRINTED, fighter.L_PRINTED)
+    >>> resp = dc.simulate(plant, exo, design, 5.0, x0=fighter.X0, xi0=fighter.XI0)
+    >>> bool(resp.success), resp.signal_groups["d"]
+    (True, ['d[0]', 'd[1]'])
+    >>> frame = resp.to_pandas()
     """
     T = _checked_horizon(T)
     loop = closed_loop(plant, exo, design, exo_in_state=disturbance is None)
@@ -681,6 +751,22 @@ class ClosedLoopResponse(ct.TimeResponseData):
     name). In addition :attr:`signal_groups` names the rows by signal, :meth:`plot` draws them
     grouped (states; d with d_hat; control) instead of one panel per row, and the text and
     HTML displays summarise the run (for notebooks).
+
+    See Also
+    --------
+    simulate : returns it.
+    MonteCarloResponse : the same for many traces.
+
+    Examples
+    --------
+    >>> import dobc_control as dc
+    >>> from dobc_control.examples import fighter
+    >>> plant, exo = fighter.plant(), fighter.exosystem()
+    >>> design = dc.ControllerObserver.from_gains(
+    ...     plant, exo, fighter.K_PRINTED, fighter.L_PRINTED)
+    >>> resp = dc.simulate(plant, exo, design, 2.0, x0=fighter.X0, xi0=fighter.XI0)
+    >>> resp.signal("u").shape
+    (2, 201)
     """
 
     def __init__(self, *args: Any, signal_groups: dict[str, list[str]], **kwargs: Any) -> None:

@@ -36,7 +36,22 @@ _STATESPACE_KEYWORDS = ("name", "inputs", "outputs", "states", "dt")
 
 
 class ExosystemWarning(UserWarning):
-    """The exosystem is not neutrally stable, as the paper assumes of (6)."""
+    """The exosystem is not neutrally stable, as the paper assumes of (6).
+
+    See Also
+    --------
+    ExosystemDisturbance : the exosystem (6).
+
+    Examples
+    --------
+    >>> import warnings
+    >>> import dobc_control as dc
+    >>> with warnings.catch_warnings(record=True) as caught:
+    ...     warnings.simplefilter("always")
+    ...     exo = dc.ExosystemDisturbance([[0.5]], [[1.0]])  # a growing "disturbance"
+    >>> [w.category.__name__ for w in caught]
+    ['ExosystemWarning']
+    """
 
 
 class PicklableStateSpace(ct.StateSpace):
@@ -140,6 +155,12 @@ class UncertainDelaySystem(PicklableStateSpace):
         observer's inputs and the response's ``u`` rows.
     dt : 0 or None, optional
         A discrete-time system (any other ``dt``) is refused: the paper's model is continuous.
+
+    See Also
+    --------
+    ExosystemDisturbance : the disturbance model (6).
+    dobc_design : the design for this plant.
+    simulate : the plant with its true delay and uncertainty.
 
     Examples
     --------

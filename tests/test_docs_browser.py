@@ -88,18 +88,25 @@ async (narrative) => {
     if (!parent || parent.closest(skip) || !parent.getClientRects().length) continue;
     out.tex.push(text.trim().slice(0, 80));
   }
-  for (const box of document.querySelectorAll('mjx-container[display="true"]')) {
-    const style = getComputedStyle(box);
-    const scrolls = style.overflowX === "auto" || style.overflowX === "scroll";
+  const scrolls = (el) => ["auto", "scroll"].includes(getComputedStyle(el).overflowX);
+  for (const maths of document.querySelectorAll('mjx-container[display="true"]')) {
+    // the display and the boxes around it, up to Sphinx's div.math
+    const box = maths.closest("div.math") || maths;
+    const label = maths.textContent.slice(0, 60);
+    const parts = [maths, ...maths.querySelectorAll("mjx-math, mjx-mtable, mjx-table, mjx-mtd")];
+    const leftmost = Math.min(...parts.map((el) => el.getBoundingClientRect().left));
     const left = box.getBoundingClientRect().left;
-    const parts = box.querySelectorAll("mjx-math, mjx-mtable, mjx-table, mjx-itable");
-    const leftmost = Math.min(...[...parts].map((el) => el.getBoundingClientRect().left));
-    const label = box.textContent.slice(0, 60) || box.innerHTML.slice(0, 60);
-    if (box.scrollWidth > box.clientWidth + 1 && !scrolls) {
-      out.maths.push(`wider than its box (${box.scrollWidth} > ${box.clientWidth} px), `
-        + `overflow-x ${style.overflowX}: ${label}`);
-    } else if (leftmost < left - 1) {
+    if (leftmost < left - 1) {
       out.maths.push(`cut off on the left by ${Math.round(left - leftmost)} px: ${label}`);
+    }
+    for (const el of new Set([maths, box])) {
+      if (el.scrollWidth > el.clientWidth + 1 && !scrolls(el)) {
+        out.maths.push(`wider than its box (${el.scrollWidth} > ${el.clientWidth} px), `
+          + `overflow-x ${getComputedStyle(el).overflowX}: ${label}`);
+      }
+    }
+    if (maths.getBoundingClientRect().width > box.clientWidth + 1 && !scrolls(box)) {
+      out.maths.push(`wider than the column, which does not scroll: ${label}`);
     }
   }
   for (const img of images) {

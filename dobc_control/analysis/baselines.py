@@ -74,6 +74,19 @@ class RobustFeedback:
         unstable plant), which gives a large K = Y X^-1 within the bound.
     solver : dict
         Solver name, statuses, levels, times.
+
+    See Also
+    --------
+    robust_state_feedback : computes it.
+    verify_robust_feedback : checks a certificate with numpy.
+
+    Examples
+    --------
+    >>> import dobc_control as dc
+    >>> from dobc_control.examples import fighter
+    >>> baseline = dc.robust_state_feedback(fighter.plant(), gamma=1.0)
+    >>> baseline.K.shape, bool(baseline.report.feasible)
+    ((2, 3), True)
     """
 
     K: NDArray
@@ -178,6 +191,12 @@ def robust_state_feedback(
     InfeasibleLMIError
         No strict certificate: the plant cannot be robustly stabilised by this LMI (or not at the
         given gamma).
+
+    See Also
+    --------
+    verify_robust_feedback : the numpy check of its certificate.
+    dobc_design : the DOBC it is the baseline of.
+    harmonic_steady_state : the oscillation it leaves under a harmonic d.
 
     Examples
     --------

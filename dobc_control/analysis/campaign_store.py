@@ -164,6 +164,25 @@ class Campaign:
         ``to_table()``; ``dask.dataframe.read_parquet(path / "traces")`` is its Dask view).
     summaries : pyarrow.dataset.Dataset
         The per-trace summaries of the batches written.
+
+    See Also
+    --------
+    open_campaign : opens one.
+    monte_carlo : writes one with ``store=``.
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> import dobc_control as dc
+    >>> from dobc_control.examples import fighter as f
+    >>> plant, exo = f.plant(), f.exosystem()
+    >>> design = dc.ControllerObserver.from_gains(plant, exo, f.K_PRINTED, f.L_PRINTED)
+    >>> initial = {"x0": f.X0, "xi0": f.XI0, "T": 1.0, "progress": False}
+    >>> with tempfile.TemporaryDirectory() as store:
+    ...     _ = dc.monte_carlo(plant, exo, design, 2, store=store, **initial)
+    ...     campaign = dc.open_campaign(store)
+    ...     print(campaign.complete, len(campaign.summary_frame()))
+    True 2
     """
 
     def __init__(self, path: str | os.PathLike) -> None:
@@ -274,5 +293,24 @@ def open_campaign(path: str | os.PathLike) -> Campaign:
         If pyarrow is not installed (``pip install 'dobc-control[campaigns]'``).
     ValueError
         If `path` is not a campaign store.
+
+    See Also
+    --------
+    monte_carlo : writes the store (``store=path``) and resumes an interrupted one.
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> import dobc_control as dc
+    >>> from dobc_control.examples import fighter as f
+    >>> plant, exo = f.plant(), f.exosystem()
+    >>> design = dc.ControllerObserver.from_gains(plant, exo, f.K_PRINTED, f.L_PRINTED)
+    >>> initial = {"x0": f.X0, "xi0": f.XI0, "T": 1.0, "progress": False}
+    >>> with tempfile.TemporaryDirectory() as store:
+    ...     _ = dc.monte_carlo(plant, exo, design, 2, store=store, **initial)
+    ...     campaign = dc.open_campaign(store)
+    ...     frame = campaign.summary_frame()
+    >>> list(frame.index), bool(frame["success"].all())
+    ([0, 1], True)
     """
     return Campaign(path)

@@ -76,6 +76,17 @@ class DelayStabilityResult:
         The numpy check at `tau_max` (or at the requested bound), with per-block detail.
     note : str
         Why nothing was certified, when that is known before solving.
+
+    See Also
+    --------
+    delay_dependent_stability : computes it.
+
+    Examples
+    --------
+    >>> import dobc_control as dc
+    >>> result = dc.delay_dependent_stability([[-2, 0], [0, -0.9]], [[-1, 0], [-1, -1]])
+    >>> bool(result.feasible), result.method
+    (True, 'wirtinger')
     """
 
     method: str
@@ -269,6 +280,11 @@ def delay_dependent_stability(
         an unknown `method`, an `order` for a method that takes none (or a missing or negative
         one for "bessel-legendre"), a time-varying delay with "bessel-legendre", or an unknown
         `solver`.
+
+    See Also
+    --------
+    delay_margin : the exact largest constant delay of the system.
+    max_delay : the delay bound of a delay-dependent design.
 
     Examples
     --------

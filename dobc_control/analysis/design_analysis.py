@@ -47,6 +47,21 @@ class DesignAnalysis:
         The largest uncertainty scale and delay-rate bound at which (14) stays feasible (when
         asked for with ``robustness=True``; no uncertainty margin for a plant without
         uncertainty).
+
+    See Also
+    --------
+    analyse_design : computes it.
+
+    Examples
+    --------
+    >>> import dobc_control as dc
+    >>> from dobc_control.examples import fighter
+    >>> plant, exo = fighter.plant(), fighter.exosystem()
+    >>> design = dc.ControllerObserver.from_gains(
+    ...     plant, exo, fighter.K_PRINTED, fighter.L_PRINTED)
+    >>> analysis = dc.analyse_design(plant, exo, design)
+    >>> bool(analysis.spectral_abscissa < 0), analysis.delay_margin
+    (True, inf)
     """
 
     tau: float
@@ -101,6 +116,25 @@ def analyse_design(
     Returns
     -------
     DesignAnalysis
+
+    See Also
+    --------
+    rightmost_roots, delay_margin, stable_delay_intervals : the same for any delay system.
+    uncertainty_margin, delay_rate_margin : the margins of ``robustness=True``.
+
+    Examples
+    --------
+    >>> import dobc_control as dc
+    >>> from dobc_control.examples import fighter
+    >>> plant, exo = fighter.plant(), fighter.exosystem()
+    >>> design = dc.ControllerObserver.from_gains(
+    ...     plant, exo, fighter.K_PRINTED, fighter.L_PRINTED)
+    >>> print(dc.analyse_design(plant, exo, design))  # doctest: +ELLIPSIS
+    nominal loop at tau = 1: spectral abscissa -...
+      rightmost roots: ...
+      delay margin: inf
+      stable constant delays: [0, 1]
+    observer eig(W + LBV): ...
     """
     require_model(design, ControllerObserver, "design")
     tau = plant.tau_max if tau is None else float(tau)

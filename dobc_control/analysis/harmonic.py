@@ -63,6 +63,19 @@ def delay_frequency_response(
     Returns
     -------
     ndarray, complex, shape (N, m)
+
+    See Also
+    --------
+    steady_state_amplitude : the amplitudes of :math:`G(j\omega)\hat d`.
+    harmonic_steady_state : the same for a design's loop.
+
+    Examples
+    --------
+    x' = -x + d at 1 rad/s: :math:`G(j) = 1/(j + 1) = (1 - j)/2`.
+
+    >>> import dobc_control as dc
+    >>> complex(dc.delay_frequency_response([[-1.0]], [[1.0]], 1.0)[0, 0])
+    (0.5-0.5j)
     """
     A_cl = as_matrix(A_cl, "A_cl", (None, None))
     N = A_cl.shape[0]
@@ -105,6 +118,18 @@ def steady_state_amplitude(
     Returns
     -------
     ndarray, shape (N,)
+
+    See Also
+    --------
+    delay_frequency_response : the response :math:`G(j\omega)` itself.
+
+    Examples
+    --------
+    x' = -x + d with d = cos t: the amplitude is :math:`|1/(j + 1)| = 1/\sqrt 2`.
+
+    >>> import dobc_control as dc
+    >>> dc.steady_state_amplitude([[-1.0]], [[1.0]], 1.0).round(6)
+    array([0.707107])
     """
     G = delay_frequency_response(A_cl, B_d, omega, Ad=Ad, tau=tau)
     return np.abs(G @ _phasor(d_hat, G.shape[1]))
@@ -126,6 +151,20 @@ class HarmonicSteadyState:
         :math:`G(j\omega)` from d to x.
     compensated : bool
         Whether the loop is the DOBC composite loop (11)-(13) with the observer (8).
+
+    See Also
+    --------
+    harmonic_steady_state : computes it.
+
+    Examples
+    --------
+    x' = -x + d with d = cos t settles to :math:`\cos(t - \pi/4)/\sqrt 2`:
+
+    >>> import dobc_control as dc
+    >>> plant = dc.UncertainDelaySystem([[-1.0]], [[1.0]])
+    >>> ss = dc.harmonic_steady_state(plant, [[0.0]], 1.0)
+    >>> ss.amplitude.round(6), ss.phase.round(6), round(ss.period, 6)
+    (array([0.707107]), array([-0.785398]), 6.283185)
     """
 
     omega: float
@@ -219,6 +258,25 @@ def harmonic_steady_state(
     ------
     ValueError
         Bad input, or (`check_stability`) an unstable loop.
+
+    See Also
+    --------
+    steady_state_amplitude, delay_frequency_response : the same for any delay system.
+    simulate : the transient as well, with the true delay and uncertainty.
+
+    Examples
+    --------
+    Under the exosystem's own harmonic the DOBC loop has no steady-state error, and the same K
+    without the observer keeps an oscillation:
+
+    >>> import dobc_control as dc
+    >>> from dobc_control.examples import fighter
+    >>> plant, exo = fighter.plant(), fighter.exosystem()
+    >>> K, L = fighter.K_PRINTED, fighter.L_PRINTED
+    >>> dobc = dc.harmonic_steady_state(plant, K, 1.5, exo=exo, L=L)
+    >>> plain = dc.harmonic_steady_state(plant, K, 1.5, exo=exo)
+    >>> bool(dobc.amplitude.max() < 1e-9 < plain.amplitude.max())
+    True
     """
     require_model(plant, UncertainDelaySystem, "plant")
     n, m = plant.B.shape

@@ -62,7 +62,15 @@ KEEP = ("traces", "summaries")
 
 @dataclass(frozen=True)
 class TraceSample:
-    """One trace's draw: its kind, seed, uncertainty realisation and delay profile."""
+    """One trace's draw: its kind, seed, uncertainty realisation and delay profile.
+
+    Examples
+    --------
+    >>> import dobc_control as dc
+    >>> from dobc_control.examples import fighter
+    >>> dc.sample_traces(fighter.plant(), 2)[1].kind
+    'extreme'
+    """
 
     index: int
     kind: str
@@ -85,6 +93,18 @@ def sample_traces(
     ``s_i = numpy.random.SeedSequence(seed).generate_state(n)[i]``; its F(t) is drawn from the
     seed ``SeedSequence(s_i).generate_state(2)[0]`` and its tau(t) from ``[1]``, two independent
     streams. Nothing depends on how traces are later batched.
+
+    See Also
+    --------
+    TraceSample : one draw.
+    monte_carlo : simulates the draws.
+
+    Examples
+    --------
+    >>> import dobc_control as dc
+    >>> from dobc_control.examples import fighter
+    >>> [s.kind for s in dc.sample_traces(fighter.plant(), 3, seed=7)]
+    ['smooth', 'extreme', 'smooth']
     """
     require_model(plant, UncertainDelaySystem, "plant")
     n = positive_int(n, "n")
@@ -138,6 +158,16 @@ class MonteCarloResponse(ct.TimeResponseData):
         has not settled by the end), ``steady_state_error`` (:math:`\max_i |x_i|` over the last
         5 s, :func:`~dobc_control.steady_state_error`), ``success`` (the stepper's verdict for
         the trace's batch). A trace that blew up has nan figures.
+
+    Examples
+    --------
+    >>> import dobc_control as dc
+    >>> from dobc_control.examples import fighter as f
+    >>> plant, exo = f.plant(), f.exosystem()
+    >>> design = dc.ControllerObserver.from_gains(plant, exo, f.K_PRINTED, f.L_PRINTED)
+    >>> runs = dc.monte_carlo(plant, exo, design, 2, T=2.0, progress=False, x0=f.X0, xi0=f.XI0)
+    >>> runs.outputs.shape[:2], sorted(runs.summary)
+    ((9, 2), ['peak', 'settling_time', 'steady_state_error', 'success'])
     """
 
     samples: list[TraceSample]
@@ -428,6 +458,22 @@ def monte_carlo(
         parameters that differ).
     ImportError
         If `store` is given and pyarrow is not installed.
+
+    See Also
+    --------
+    sample_traces : the draws of F(t) and tau(t).
+    simulate : one trace.
+    open_campaign : a campaign streamed to a store with ``store=``.
+
+    Examples
+    --------
+    >>> import dobc_control as dc
+    >>> from dobc_control.examples import fighter as f
+    >>> plant, exo = f.plant(), f.exosystem()
+    >>> design = dc.ControllerObserver.from_gains(plant, exo, f.K_PRINTED, f.L_PRINTED)
+    >>> runs = dc.monte_carlo(plant, exo, design, 4, T=2.0, progress=False, x0=f.X0, xi0=f.XI0)
+    >>> len(runs.samples), bool(runs.summary["success"].all())
+    (4, True)
     """
     n = positive_int(n, "n")
     batch_size = positive_int(batch_size, "batch_size")

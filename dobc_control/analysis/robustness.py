@@ -114,6 +114,18 @@ class MarginResult:
     rounds : int
         Rounds of designs: equal to `solves` for the serial bisection; with an executor each
         round's designs run at once (:func:`~dobc_control.parallel.k_section`).
+
+    See Also
+    --------
+    uncertainty_margin, delay_rate_margin, max_delay : return it.
+
+    Examples
+    --------
+    >>> import dobc_control as dc
+    >>> from dobc_control.examples import fighter
+    >>> margin = dc.delay_rate_margin(fighter.plant(), fighter.exosystem(), tol=0.05)
+    >>> margin.parameter, margin.lmi, margin.bracket[0] == margin.value
+    ('tau_rate', '(14)', True)
     """
 
     parameter: str
@@ -214,6 +226,20 @@ def uncertainty_margin(
         Bad input, or a plant without uncertainty.
     InfeasibleLMIError
         (14) is not feasible even at s = 0.
+
+    See Also
+    --------
+    delay_rate_margin : the same for the delay-rate bound tau_D.
+    analyse_design : both margins of a design with ``robustness=True``.
+
+    Examples
+    --------
+    >>> import dobc_control as dc
+    >>> from dobc_control.examples import fighter
+    >>> plant, exo = fighter.plant(), fighter.exosystem()
+    >>> margin = dc.uncertainty_margin(plant, exo, s_max=4.0, tol=0.25)
+    >>> bool(margin.value >= 1)  # (14) holds beyond the paper's uncertainty
+    True
     """
     _check_plant(plant)
     if not plant.Dunc.size:
@@ -272,6 +298,19 @@ def delay_rate_margin(
         Bad input.
     InfeasibleLMIError
         (14) is not feasible even at tau_D = 0.
+
+    See Also
+    --------
+    uncertainty_margin : the same for the uncertainty's scale.
+    max_delay : the delay-dependent bound on tau itself.
+
+    Examples
+    --------
+    >>> import dobc_control as dc
+    >>> from dobc_control.examples import fighter
+    >>> margin = dc.delay_rate_margin(fighter.plant(), fighter.exosystem(), tol=0.05)
+    >>> bool(margin.value >= fighter.TAU_RATE)  # the paper's tau_D = 0.5 is certified
+    True
     """
     _check_plant(plant)
     tol = positive_number(tol, "tol")
@@ -338,6 +377,22 @@ def max_delay(
         Bad input.
     InfeasibleLMIError
         (S11) is not feasible even at tau_max = tol.
+
+    See Also
+    --------
+    dobc_design : one delay-dependent design, ``method="delay-dependent"``.
+    delay_margin : the largest constant delay of a given loop.
+
+    Examples
+    --------
+    The classic plant, stabilisable only for bounded delays, with a gain bound (S13):
+
+    >>> import dobc_control as dc
+    >>> from dobc_control.examples import bounded_delay
+    >>> plant, exo = bounded_delay.plant(), bounded_delay.exosystem()
+    >>> best = dc.max_delay(plant, exo, tau_cap=1.5, tol=0.5, gain_bound=1.0)
+    >>> best.lmi, bool(best.value >= 1.0), best.design.tau_max == best.value
+    ('(S11)', True, True)
     """
     _check_plant(plant)
     tau_cap = positive_number(tau_cap, "tau_cap")

@@ -456,7 +456,7 @@ def _conjugate_clean(ev: NDArray[np.complex128]) -> NDArray[np.complex128]:
 
 
 def spectral_abscissa(A: ArrayLike, Ad: ArrayLike, tau: float) -> float:
-    """Spectral abscissa: the largest real part of the characteristic roots.
+    r"""Spectral abscissa: the largest real part of the characteristic roots.
 
     The system ``x'(t) = A x(t) + Ad x(t - tau)`` is exponentially stable exactly when the
     spectral abscissa is negative, and then every solution decays like ``exp(a t)`` for
@@ -479,6 +479,20 @@ def spectral_abscissa(A: ArrayLike, Ad: ArrayLike, tau: float) -> float:
     ------
     ValueError
         On invalid inputs, as :func:`rightmost_roots`.
+
+    See Also
+    --------
+    rightmost_roots : the roots themselves.
+    delay_margin : the smallest delay at which the abscissa crosses zero.
+
+    Examples
+    --------
+    :math:`x'(t) = -x(t - \pi/2)` is marginally stable: its rightmost roots are :math:`\pm j`.
+
+    >>> import numpy as np
+    >>> import dobc_control as dc
+    >>> abs(round(dc.spectral_abscissa([[0.0]], [[-1.0]], np.pi / 2), 6))
+    0.0
     """
     roots = rightmost_roots(A, Ad, tau, k=1)
     if roots.size == 0:

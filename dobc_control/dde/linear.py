@@ -28,6 +28,11 @@ class LinearRHS:
     Subclasses implement :meth:`stage_matrices`; calling the object gives ``f(t, y, y_d)``,
     so it can be used wherever a plain right-hand side is expected.
 
+    See Also
+    --------
+    solve_dde : the stepper that uses the coefficients.
+    ClosedLoopRHS : the closed loop's right-hand side.
+
     Examples
     --------
     :math:`y' = -\sin(t)\, y - y(t - 1)`, stepped through its coefficients; the same

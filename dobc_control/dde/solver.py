@@ -59,6 +59,18 @@ class DDEResult:
         Reason for termination.
     success : bool
         ``status == 0``.
+
+    See Also
+    --------
+    solve_dde : returns it.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> import dobc_control as dc
+    >>> sol = dc.solve_dde(lambda t, y, yd: -yd, (0.0, 2.0), np.array([1.0]), 1.0)
+    >>> bool(sol.success), sol.y.shape[0]
+    (True, 1)
     """
 
     t: np.ndarray
