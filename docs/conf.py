@@ -16,8 +16,10 @@ import sys
 from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
-# The figures of the gallery are drawn without a display.
-os.environ.setdefault("MPLBACKEND", "Agg")
+# No MPLBACKEND: the notebooks' kernels then draw their figures inline (ipykernel's default;
+# an inherited MPLBACKEND=Agg would leave the rendered notebooks without figures), and the
+# gallery's scraper selects Agg itself.
+os.environ.pop("MPLBACKEND", None)
 for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(_var, "1")
 

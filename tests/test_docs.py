@@ -11,7 +11,13 @@ import dobc_control as dc
 
 def test_docs_build_without_warnings(docs_build):
     assert docs_build.returncode == 0, f"sphinx-build -W failed:\n{docs_build.stderr[-5000:]}"
-    assert "WARNING" not in docs_build.stderr, docs_build.stderr[-5000:]
+    # Sphinx's warnings (the notebooks' kernels log their own, "[IPKernelApp] WARNING | ...")
+    warnings = [
+        line
+        for line in docs_build.stderr.splitlines()
+        if "WARNING" in line and not line.startswith("[IPKernelApp]")
+    ]
+    assert not warnings, docs_build.stderr[-5000:]
     out = docs_build.html
     pages = ("index", "getting_started", "theory", "findings", "api", "internals", "cli")
     for page in (*pages, "changelog", "genindex", "notebooks/04-composite-hinf"):

@@ -1,8 +1,8 @@
 """The built documentation, read in headless Chromium as a reader without a network reads it.
 
 Every page of the session's one docs build (the fixture ``docs_build`` of ``conftest.py``) is
-served from 127.0.0.1 and opened once; a request to any other address is refused, so a page that
-needs a CDN fails here. After MathJax has typeset a page, the check fails on:
+served from 127.0.0.1 and opened once; no other host name resolves, so a page that needs a CDN
+fails here. After MathJax has typeset a page, the check fails on:
 
 * visible raw TeX: text outside code containing ``\\(``, ``\\[`` or ``\\begin``;
 * display maths whose content is wider than its box, unless the box scrolls horizontally (and
@@ -19,6 +19,7 @@ used.
 
 from __future__ import annotations
 
+import asyncio
 import functools
 import html
 import http.server
@@ -37,11 +38,12 @@ if not CHROMIUM.is_file():
         "(apt-get install chromium, as .ci/run does)",
         allow_module_level=True,
     )
-sync_api = pytest.importorskip(
-    "playwright.sync_api", reason="the browser check of the docs needs playwright (docs extra)"
+async_api = pytest.importorskip(
+    "playwright.async_api", reason="the browser check of the docs needs playwright (docs extra)"
 )
 
 TIMES: dict[str, float] = {}  # seconds per page, for the report of a slow run
+TABS = 3  # pages read at once (a tab waits on MathJax and images while another renders)
 ARGS = [
     "--headless",
     "--no-sandbox",
@@ -50,6 +52,8 @@ ARGS = [
     "--disable-component-update",
     "--disable-sync",
     "--no-first-run",
+    # offline: no host name resolves, so only this test's server at 127.0.0.1 answers
+    "--host-resolver-rules=MAP * ~NOTFOUND, EXCLUDE 127.0.0.1",
 ]
 # Pages written as prose, whose code blocks and tables must fit the column (the generated API
 # pages and the highlighted sources show code lines up to the project's 100 columns).
@@ -159,6 +163,15 @@ def _ids_of(path: Path) -> set[str]:
     return set(re.findall(r'\b(?:id|name)="([^"]+)"', text))
 
 
+def _favicon(url: str) -> bool:
+    """The browser's own request for /favicon.ico, which no page of the docs asks for."""
+    return urlsplit(url).path == "/favicon.ico"
+
+
+def _console_error(message) -> bool:
+    return message.type == "error" and not _favicon(message.location.get("url", ""))
+
+
 def _failed(request) -> bool:
     """A request that failed, other than one cancelled by the page itself (net::ERR_ABORTED)."""
     return "ERR_ABORTED" not in (request.failure or "")
@@ -171,6 +184,47 @@ def _source_links(root: Path, name: str, base: str) -> list[str]:
     return [urljoin(page, html.unescape(h)) for h in re.findall(r'<a [^>]*href="([^"]+)"', text)]
 
 
+async def _visit(context, queue: list[str], base: str, results: dict) -> None:
+    """One tab: open the pages of `queue` in turn until it is empty."""
+    page = await context.new_page()
+    errors: list[str] = []
+    page.on("console", lambda m: _console_error(m) and errors.append(f"console: {m.text}"))
+    page.on("pageerror", lambda exc: errors.append(f"exception: {exc}"))
+    page.on("requestfailed", lambda r: _failed(r) and errors.append(f"failed: {r.url}"))
+    page.on(
+        "response",
+        lambda r: r.status >= 400 and not _favicon(r.url) and errors.append(f"{r.status}: {r.url}"),
+    )
+    while queue:
+        name = queue.pop()
+        errors.clear()
+        started = time.perf_counter()
+        await page.goto(base + name, wait_until="domcontentloaded", timeout=60000)
+        seen = await page.evaluate(INSPECT, bool(NARRATIVE.match(name)))
+        # what the page's own requests reported while it was read
+        found = list(errors)
+        found += [f"raw TeX: {t}" for t in seen["tex"]]
+        found += [f"display maths {m}" for m in seen["maths"]]
+        found += [f"image did not load: {src}" for src in seen["images"]]
+        found += [f"runs off the column: {w}" for w in seen["wide"]]
+        results[name] = (found, set(seen["ids"]), seen["links"])
+        TIMES[name] = time.perf_counter() - started
+    await page.close()
+
+
+async def _visit_all(pages: list[str], base: str) -> dict:
+    results: dict = {}
+    async with async_api.async_playwright() as p:
+        browser = await p.chromium.launch(executable_path=str(CHROMIUM), args=ARGS)
+        context = await browser.new_context(viewport={"width": 1280, "height": 900})
+        # the theme's colour mode, set as a reader's first visit leaves it
+        await context.add_init_script("localStorage.setItem('mode', 'light')")
+        queue = sorted(pages, reverse=True)
+        await asyncio.gather(*(_visit(context, queue, base, results) for _ in range(TABS)))
+        await browser.close()
+    return results
+
+
 def _read_every_page(root: Path, base: str):
     """Open every page (the highlighted sources of ``_modules/``, plain code with no maths or
     images, are only read for their links); return the problems, anchors and links of each."""
@@ -180,44 +234,11 @@ def _read_every_page(root: Path, base: str):
         if p.relative_to(root).parts[0] not in ("_sources", "_static")
     )
     pages = [name for name in every if not name.startswith("_modules/")]
-    problems: dict[str, list[str]] = {}
-    ids: dict[str, set[str]] = {}
     links = {name: _source_links(root, name, base) for name in every if name not in pages}
-    with sync_api.sync_playwright() as p:
-        browser = p.chromium.launch(executable_path=str(CHROMIUM), args=ARGS)
-        context = browser.new_context(viewport={"width": 1280, "height": 900})
-        # offline: whatever is not served by this test is refused
-        context.route(
-            "**/*",
-            lambda r: r.continue_() if r.request.url.startswith(base) else r.abort(),
-        )
-        # the theme's colour mode, set as a reader's first visit leaves it
-        context.add_init_script("localStorage.setItem('mode', 'light')")
-        page = context.new_page()
-        errors: list[str] = []
-        page.on("console", lambda m: m.type == "error" and errors.append(f"console: {m.text}"))
-        page.on("pageerror", lambda exc: errors.append(f"exception: {exc}"))
-        page.on("requestfailed", lambda r: _failed(r) and errors.append(f"failed: {r.url}"))
-        page.on(
-            "response",
-            lambda r: r.status >= 400 and errors.append(f"HTTP {r.status}: {r.url}"),
-        )
-        for name in pages:
-            errors.clear()
-            started = time.perf_counter()
-            page.goto(base + name, wait_until="domcontentloaded", timeout=30000)
-            seen = page.evaluate(INSPECT, bool(NARRATIVE.match(name)))
-            found = list(errors)
-            found += [f"raw TeX: {t}" for t in seen["tex"]]
-            found += [f"display maths {m}" for m in seen["maths"]]
-            found += [f"image did not load: {src}" for src in seen["images"]]
-            found += [f"runs off the column: {w}" for w in seen["wide"]]
-            if found:
-                problems[name] = found
-            ids[name] = set(seen["ids"])
-            TIMES[name] = time.perf_counter() - started
-            links[name] = seen["links"]
-        browser.close()
+    results = asyncio.run(_visit_all(pages, base))
+    problems = {name: found for name, (found, _, _) in results.items() if found}
+    ids = {name: page_ids for name, (_, page_ids, _) in results.items()}
+    links.update({name: page_links for name, (_, _, page_links) in results.items()})
     return every, problems, ids, links
 
 
@@ -259,3 +280,41 @@ def test_every_page_reads_well_offline(site):
     assert not problems, "\n" + _report(problems)
     broken = _broken_links(root, base, ids, links)
     assert not broken, "\n" + _report(broken)
+
+
+BROKEN_PAGE = r"""<!DOCTYPE html>
+<html><head><title>broken</title></head><body><article class="bd-article" style="width:300px">
+<p>Untypeset: \(u = Kx - \hat d\)</p>
+<div class="math"><mjx-container display="true"
+  style="display:block; overflow:hidden; width:200px"><mjx-math
+  style="display:inline-block; width:600px">wide</mjx-math></mjx-container></div>
+<img src="missing.png" alt="">
+<a href="nowhere.html">a missing page</a> <a href="#nowhere">a missing anchor</a>
+<script>console.error("boom")</script>
+</article></body></html>
+"""
+
+
+def test_the_check_sees_what_it_looks_for(tmp_path):
+    """A page with one of each fault: the check reports each of them."""
+    (tmp_path / "index.html").write_text(BROKEN_PAGE)
+    handler = functools.partial(_Quiet, directory=str(tmp_path))
+    server = http.server.ThreadingHTTPServer(("127.0.0.1", 0), handler)
+    threading.Thread(target=server.serve_forever, daemon=True).start()
+    base = f"http://127.0.0.1:{server.server_address[1]}/"
+    try:
+        _, problems, ids, links = _read_every_page(tmp_path, base)
+        broken = _broken_links(tmp_path, base, ids, links)
+    finally:
+        server.shutdown()
+        server.server_close()
+    found = "\n".join(problems["index.html"])
+    assert "raw TeX: Untypeset: \\(u = Kx - \\hat d\\)" in found
+    assert "display maths wider than its box (" in found and "overflow-x hidden" in found
+    assert "image did not load: missing.png" in found
+    assert "console: boom" in found
+    assert "404: " + base + "missing.png" in found
+    assert sorted(broken["index.html"]) == [
+        "no anchor #nowhere in index.html",
+        f"no file: {base}nowhere.html",
+    ]
