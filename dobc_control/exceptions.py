@@ -101,6 +101,10 @@ class InfeasibleLMIError(DesignError):
     solves : int or None
         How many LMI solves were spent (a search's count), when known.
 
+    See Also
+    --------
+    DesignError : its base class.
+
     Examples
     --------
     >>> import dobc_control as dc

@@ -270,6 +270,12 @@ def solve_dde(
     stored solution), which saved an eighth of the run on the paper's loop; holding the step
     costs a few per cent more steps.  A plain right-hand side takes the very same steps.
 
+    See Also
+    --------
+    DDEResult : what it returns.
+    LinearRHS : a right-hand side given by its coefficients.
+    simulate : the closed loop of a design, stepped by this solver.
+
     Examples
     --------
     >>> import numpy as np

@@ -138,6 +138,18 @@ def verify_robust_feedback(
     Returns
     -------
     RobustFeedbackReport
+
+    See Also
+    --------
+    robust_state_feedback : solves the LMI checked here.
+
+    Examples
+    --------
+    >>> import dobc_control as dc
+    >>> from dobc_control.examples import fighter
+    >>> baseline = dc.robust_state_feedback(fighter.plant(), gamma=1.0)
+    >>> bool(dc.verify_robust_feedback(fighter.plant(), baseline.certificate).feasible)
+    True
     """
     M = robust_feedback_lmi_matrix(plant, certificate, control_weight)
     c = _certificate_values(plant, certificate)

@@ -51,6 +51,21 @@ class CertificateReport:
     gain_norm : float
         ||K||_2 recomputed from K (inf when X is not invertible); under a gain bound (S13) the
         check also requires it to be at most the bound.
+
+    See Also
+    --------
+    verify_certificate : computes it.
+
+    Examples
+    --------
+    The paper's printed solution (section 5) violates (14):
+
+    >>> import dobc_control as dc
+    >>> from dobc_control.examples import fighter
+    >>> report = dc.verify_certificate(fighter.plant(), fighter.exosystem(),
+    ...                                fighter.PRINTED_CERTIFICATE, fighter.ALPHA)
+    >>> bool(report.feasible), list(report.violated_blocks), round(report.max_eig, 4)
+    (False, ['Lambda22'], 4.9476)
     """
 
     feasible: bool

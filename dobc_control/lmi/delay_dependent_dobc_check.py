@@ -46,6 +46,19 @@ class DelayDependentReport:
         K = Y X^-1 and L = P2^-1 H.
     gain_norm : float
         ||K||_2, recomputed from K.
+
+    See Also
+    --------
+    dobc_design : ``method="delay-dependent"`` designs carry it as ``design.report``.
+
+    Examples
+    --------
+    >>> import dobc_control as dc
+    >>> from dobc_control.examples import bounded_delay
+    >>> plant, exo = bounded_delay.plant(), bounded_delay.exosystem()
+    >>> design = dc.dobc_design(plant, exo, method="delay-dependent")
+    >>> type(design.report).__name__, bool(design.report.feasible)
+    ('DelayDependentReport', True)
     """
 
     feasible: bool
