@@ -40,7 +40,8 @@ for i, (ax, label, unit) in enumerate(
     ax.grid(True, alpha=0.3)
 axes[0].plot([], [], color="C0", label="smooth F(t), tau(t)")
 axes[0].plot([], [], color="C3", label="extreme F(t), tau(t)")
-axes[0].legend(fontsize="small")
+# the legend above the panels, off the traces
+fig.legend(loc="outside upper center", ncols=2, fontsize="small")
 axes[0].set_title(f"{len(mc.samples)} traces of the DOBC loop")
 axes[-1].set_xlabel("time t [s]")
 
@@ -50,11 +51,18 @@ fig, ax = plt.subplots(figsize=(7, 3.5), layout="constrained")
 kinds = [s.kind for s in mc.samples]
 colors = ["C0" if k == "smooth" else "C3" for k in kinds]
 ax.scatter(mc.summary["settling_time"], mc.summary["steady_state_error"], c=colors)
+ax.scatter([], [], color="C0", label="smooth")
+ax.scatter([], [], color="C3", label="extreme")
+ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize="small")
 ax.set_yscale("log")
+# whole decades around the data, one more on each side, so that the log axis has its ticks
+errors = np.asarray(mc.summary["steady_state_error"])
+low, high = np.floor(np.log10(errors.min())) - 1, np.ceil(np.log10(errors.max())) + 1
+ax.set_ylim(10.0**low, 10.0**high)
 ax.set_xlabel("settling time (2% of the peak) [s]")
 ax.set_ylabel("max |x_i| on [5, 10] s [rad, rad/s]")
 ax.grid(True, which="both", alpha=0.3)
-ax.set_title("Per-trace summary (blue: smooth, red: extreme)")
+ax.set_title("Per-trace summary")
 
 # %%
 # Campaigns beyond memory
@@ -72,8 +80,12 @@ campaign = dc.open_campaign(store)
 print(campaign.complete, campaign.traces.count_rows(), "rows of", campaign.signals)
 print("same summaries as in memory:", table.equals(mc.summary_frame()))
 theta = campaign.read_traces([0, 1], signals=["theta"])[0]  # (traces, time)
-fig, ax = plt.subplots(figsize=(7, 3), layout="constrained")
-ax.plot(campaign.time, theta.T)
+fig, ax = plt.subplots(figsize=(7, 3.5), layout="constrained")
+for b, style in ((0, "-"), (1, "--")):
+    label = f"trace {b} ({mc.samples[b].kind})"
+    ax.semilogy(campaign.time, np.abs(theta[b]) + 1e-16, style, label=label)
+ax.set_ylim(1e-10, 1.0)
 ax.set_xlabel("time t [s]")
-ax.set_ylabel("theta [rad]")
+ax.set_ylabel("|theta| [rad]")
+ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize="small")
 ax.set_title("Two traces read back from the store")

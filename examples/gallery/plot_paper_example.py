@@ -29,9 +29,12 @@ resp = dc.simulate(plant, exo, design, 20.0, x0=fighter.X0, xi0=fighter.XI0, dha
 fig_states = plot_states(resp, units=fighter.STATE_UNITS)
 
 # %%
-# Figures 2 and 3: each disturbance channel and its estimate. The disturbance is an input
+# Figure 2: the first disturbance channel and its estimate. The disturbance is an input
 # perturbation, added to the control surface deflections, so its unit is rad.
 fig_d1 = plot_disturbance_estimate(resp, 0, unit="rad")
+
+# %%
+# Figure 3: the second channel (each figure in a cell of its own, drawn at full width).
 fig_d2 = plot_disturbance_estimate(resp, 1, unit="rad")
 
 # %%

@@ -59,14 +59,24 @@ intervals = dc.stable_delay_intervals(A, Ad, 10.0)
 print(f"delay margin {margin:.6f}; stable constant delays in [0, 10]: {intervals}")
 taus = np.linspace(0.0, 10.0, 81)
 abscissa = [dc.spectral_abscissa(A, Ad, tau) for tau in taus]
-fig, ax = plt.subplots(figsize=(7, 3.5), layout="constrained")
-ax.plot(taus, abscissa, label="spectral abscissa")
-ax.axhline(0, color="k", lw=0.8)
-ax.axvline(margin, color="C3", ls="--", label=f"delay margin {margin:.4f} s")
-ax.set_xlabel("constant delay tau [s]")
-ax.set_ylabel("max Re s [1/s]")
-ax.grid(True, alpha=0.3)
-ax.legend()
+# From tau = 4 s the abscissa is within a few hundredths of zero: the lower panel zooms in on
+# the crossing.
+zoom = np.linspace(4.0, 9.0, 41)
+zoomed = [dc.spectral_abscissa(A, Ad, tau) for tau in zoom]
+fig, (ax, ax_zoom) = plt.subplots(2, 1, figsize=(7, 5.5), layout="constrained")
+for axis, x, y in ((ax, taus, abscissa), (ax_zoom, zoom, zoomed)):
+    axis.plot(x, y, label="spectral abscissa")
+    axis.axhline(0, color="k", lw=0.8)
+    axis.axvline(margin, color="C3", ls="--", label=f"delay margin {margin:.4f} s")
+    axis.set_ylabel("max Re s [1/s]")
+    axis.grid(True, alpha=0.3)
+ax_zoom.plot([margin], [0.0], "o", color="C3")
+ax_zoom.axvspan(margin, zoom[-1], color="C3", alpha=0.08, label="unstable")
+ax.set_title("Spectral abscissa against the constant delay")
+ax_zoom.set_title("Zoom on tau in [4, 9] s: the crossing")
+ax_zoom.set_xlabel("constant delay tau [s]")
+ax.legend(loc="center right")
+ax_zoom.legend(loc="lower right")
 
 # %%
 # How far (14) itself reaches at alpha = (1, 1, 1, 1): the largest scale of the uncertainty
