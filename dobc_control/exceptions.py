@@ -33,15 +33,72 @@ def warn_user(message: str, category: type[Warning]) -> None:
 
 
 class DesignError(Exception):
-    """A design could not be produced."""
+    """A design could not be produced.
+
+    See Also
+    --------
+    InfeasibleLMIError : the LMI could not be certified.
+
+    Examples
+    --------
+    Theorem 1's delay-independent (14) cannot hold for a plant that every feedback loses at
+    some constant delay:
+
+    >>> import dobc_control as dc
+    >>> from dobc_control.examples import bounded_delay
+    >>> plant, exo = bounded_delay.plant(), bounded_delay.exosystem()
+    >>> try:
+    ...     dc.dobc_design(plant, exo, alpha=(1, 1, 1, 1))
+    ... except dc.DesignError as error:
+    ...     print(type(error).__name__)
+    InfeasibleLMIError
+    """
 
 
 class RealisationWarning(UserWarning):
-    """The realised tau(t) or F(t) leaves the bounds (2) or (4) that the design assumed."""
+    """The realised tau(t) or F(t) leaves the bounds (2) or (4) that the design assumed.
+
+    See Also
+    --------
+    RealisationError : the same with ``simulate(..., strict=True)``.
+    RealisationChecker : the check.
+
+    Examples
+    --------
+    >>> import warnings
+    >>> import dobc_control as dc
+    >>> from dobc_control.examples import fighter as f
+    >>> exo = f.exosystem()
+    >>> design = dc.ControllerObserver.from_gains(f.plant(), exo, f.K_PRINTED, f.L_PRINTED)
+    >>> plant = f.plant(tau=lambda t: min(1.0, 0.5 + 0.8 * max(0.0, t - 20.0)))  # rate 0.8
+    >>> with warnings.catch_warnings(record=True) as caught:
+    ...     warnings.simplefilter("always")
+    ...     resp = dc.simulate(plant, exo, design, 21.0, x0=f.X0, xi0=f.XI0)
+    >>> any(issubclass(w.category, dc.RealisationWarning) for w in caught)
+    True
+    """
 
 
 class RealisationError(ValueError):
-    """The realised tau(t) or F(t) leaves the bounds (2) or (4) (``strict=True``)."""
+    """The realised tau(t) or F(t) leaves the bounds (2) or (4) (``strict=True``).
+
+    See Also
+    --------
+    RealisationWarning : the same without ``strict=True``.
+
+    Examples
+    --------
+    >>> import dobc_control as dc
+    >>> from dobc_control.examples import fighter as f
+    >>> exo = f.exosystem()
+    >>> design = dc.ControllerObserver.from_gains(f.plant(), exo, f.K_PRINTED, f.L_PRINTED)
+    >>> plant = f.plant(tau=lambda t: min(1.0, 0.5 + 0.8 * max(0.0, t - 20.0)))  # rate 0.8
+    >>> try:
+    ...     dc.simulate(plant, exo, design, 21.0, x0=f.X0, xi0=f.XI0, strict=True)
+    ... except dc.RealisationError as error:
+    ...     print(type(error).__name__)
+    RealisationError
+    """
 
 
 class SlowObserverWarning(UserWarning):
@@ -50,6 +107,23 @@ class SlowObserverWarning(UserWarning):
     Issued by :func:`~dobc_control.dobc_design` when the slowest mode of W + L B V is more than
     ten times slower than that of the nominal loop A + Ad + B K: the estimate d_hat would lag the
     disturbance long after the state has settled.
+
+    See Also
+    --------
+    dobc_design : its ``observer_decay`` makes the observer faster.
+
+    Examples
+    --------
+    (14) alone (``observer_decay=0``) leaves the observer's speed free (see the findings):
+
+    >>> import warnings
+    >>> import dobc_control as dc
+    >>> from dobc_control.examples import fighter
+    >>> with warnings.catch_warnings(record=True) as caught:
+    ...     warnings.simplefilter("always")
+    ...     design = dc.dobc_design(fighter.plant(), fighter.exosystem(), observer_decay=0)
+    >>> any(issubclass(w.category, dc.SlowObserverWarning) for w in caught)
+    True
     """
 
 
@@ -82,6 +156,21 @@ class InfeasibleLMIError(DesignError):
         What went wrong, in words.
     solves : int or None
         How many LMI solves were spent (a search's count), when known.
+
+    See Also
+    --------
+    DesignError : its base class.
+
+    Examples
+    --------
+    >>> import dobc_control as dc
+    >>> from dobc_control.examples import bounded_delay
+    >>> plant, exo = bounded_delay.plant(), bounded_delay.exosystem()
+    >>> try:
+    ...     dc.dobc_design(plant, exo, alpha=(1, 1, 1, 1))
+    ... except dc.InfeasibleLMIError as error:
+    ...     print(error.alpha, error.t is None or error.t >= 0)
+    (1.0, 1.0, 1.0, 1.0) True
     """
 
     def __init__(

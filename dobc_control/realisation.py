@@ -85,6 +85,11 @@ class RealisationChecker:
     batch : int
         How many scalar calls of :meth:`on_step` are queued before they are checked together.
 
+    See Also
+    --------
+    simulate : runs it over the whole horizon.
+    RealisationWarning, RealisationError : how a violation is reported.
+
     Examples
     --------
     >>> import numpy as np

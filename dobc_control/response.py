@@ -87,6 +87,22 @@ class ClosedLoopResponse(ct.TimeResponseData):
     name). In addition :attr:`signal_groups` names the rows by signal, :meth:`plot` draws them
     grouped (states; d with d_hat; control) instead of one panel per row, and the text and
     HTML displays summarise the run (for notebooks).
+
+    See Also
+    --------
+    simulate : returns it.
+    MonteCarloResponse : the same for many traces.
+
+    Examples
+    --------
+    >>> import dobc_control as dc
+    >>> from dobc_control.examples import fighter
+    >>> plant, exo = fighter.plant(), fighter.exosystem()
+    >>> design = dc.ControllerObserver.from_gains(
+    ...     plant, exo, fighter.K_PRINTED, fighter.L_PRINTED)
+    >>> resp = dc.simulate(plant, exo, design, 2.0, x0=fighter.X0, xi0=fighter.XI0)
+    >>> resp.signal("u").shape
+    (2, 201)
     """
 
     def __init__(self, *args: Any, signal_groups: dict[str, list[str]], **kwargs: Any) -> None:

@@ -3,9 +3,12 @@
 A store is a directory of Apache Parquet files, written as :func:`~dobc_control.monte_carlo`'s
 batches complete::
 
-    PATH/manifest.json                 the campaign's parameters and seed, and its batches
-    PATH/traces/batch-00012.parquet    one row per (trace, time): columns trace, time, signals
-    PATH/summaries/batch-00012.parquet one row per trace: kind, seed, peak, settling time, ...
+    PATH/manifest.json
+        the campaign's parameters and seed, and its batches
+    PATH/traces/batch-00012.parquet
+        one row per (trace, time): columns trace, time, signals
+    PATH/summaries/batch-00012.parquet
+        one row per trace: kind, seed, peak, settling time, ...
 
 Parquet, not Zarr: a batch holds traces of one kind (every other index), so in an N-D array
 chunked along traces it would scatter into chunks that other batches also write, and a chunk
@@ -189,6 +192,25 @@ class Campaign:
         ``to_table()``; ``dask.dataframe.read_parquet(path / "traces")`` is its Dask view).
     summaries : pyarrow.dataset.Dataset
         The per-trace summaries of the batches written.
+
+    See Also
+    --------
+    open_campaign : opens one.
+    monte_carlo : writes one with ``store=``.
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> import dobc_control as dc
+    >>> from dobc_control.examples import fighter as f
+    >>> plant, exo = f.plant(), f.exosystem()
+    >>> design = dc.ControllerObserver.from_gains(plant, exo, f.K_PRINTED, f.L_PRINTED)
+    >>> initial = {"x0": f.X0, "xi0": f.XI0, "T": 1.0, "progress": False}
+    >>> with tempfile.TemporaryDirectory() as store:
+    ...     _ = dc.monte_carlo(plant, exo, design, 2, store=store, **initial)
+    ...     campaign = dc.open_campaign(store)
+    ...     print(campaign.complete, len(campaign.summary_frame()))
+    True 2
     """
 
     def __init__(self, path: str | os.PathLike) -> None:
@@ -399,5 +421,24 @@ def open_campaign(path: str | os.PathLike) -> Campaign:
         If pyarrow is not installed (``pip install 'dobc-control[campaigns]'``).
     ValueError
         If `path` is not a campaign store.
+
+    See Also
+    --------
+    monte_carlo : writes the store (``store=path``) and resumes an interrupted one.
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> import dobc_control as dc
+    >>> from dobc_control.examples import fighter as f
+    >>> plant, exo = f.plant(), f.exosystem()
+    >>> design = dc.ControllerObserver.from_gains(plant, exo, f.K_PRINTED, f.L_PRINTED)
+    >>> initial = {"x0": f.X0, "xi0": f.XI0, "T": 1.0, "progress": False}
+    >>> with tempfile.TemporaryDirectory() as store:
+    ...     _ = dc.monte_carlo(plant, exo, design, 2, store=store, **initial)
+    ...     campaign = dc.open_campaign(store)
+    ...     frame = campaign.summary_frame()
+    >>> list(frame.index), bool(frame["success"].all())
+    ([0, 1], True)
     """
     return Campaign(path)

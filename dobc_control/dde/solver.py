@@ -60,6 +60,18 @@ class DDEResult:
         Reason for termination.
     success : bool
         ``status == 0``.
+
+    See Also
+    --------
+    solve_dde : returns it.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> import dobc_control as dc
+    >>> sol = dc.solve_dde(lambda t, y, yd: -yd, (0.0, 2.0), np.array([1.0]), 1.0)
+    >>> bool(sol.success), sol.y.shape[0]
+    (True, 1)
     """
 
     t: np.ndarray
@@ -272,6 +284,12 @@ def solve_dde(
     are evaluated in one call (and their delayed values in one lookup when they lie in the
     stored solution), which saved an eighth of the run on the paper's loop; holding the step
     costs a few per cent more steps.  A plain right-hand side takes the very same steps.
+
+    See Also
+    --------
+    DDEResult : what it returns.
+    LinearRHS : a right-hand side given by its coefficients.
+    simulate : the closed loop of a design, stepped by this solver.
 
     Examples
     --------
