@@ -45,6 +45,7 @@ from .analysis import (
     uncertainty_margin,
     verify_robust_feedback,
 )
+from .dead_time import first_order_dead_time, second_order_dead_time
 from .design import ControllerObserver, dobc_design, verify_certificate
 from .exceptions import DesignError, InfeasibleLMIError, SlowObserverWarning
 from .performance import HinfPerformance, InactiveChannelWarning
@@ -84,6 +85,7 @@ __all__ = [
     "delay_margin",
     "delay_rate_margin",
     "dobc_design",
+    "first_order_dead_time",
     "harmonic_steady_state",
     "max_delay",
     "monte_carlo",
@@ -93,6 +95,7 @@ __all__ = [
     "rightmost_roots",
     "robust_state_feedback",
     "sample_traces",
+    "second_order_dead_time",
     "settling_time",
     "simulate",
     "spectral_abscissa",

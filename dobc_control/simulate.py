@@ -31,6 +31,12 @@ from .performance import HinfPerformance
 from .performance_signals import PerformanceInput
 from .profiles import profile_at
 from .realisation import RealisationChecker, check_span
+from .simulate_input_delay import (
+    applied_inputs,
+    has_input_delay,
+    simulate_input_delay,
+    with_applied_inputs,
+)
 from .systems import ExosystemDisturbance, UncertainDelaySystem
 
 __all__ = [
@@ -517,6 +523,13 @@ def simulate(
         channel = design.performance if performance is None else performance.for_models(plant, exo)
         w_input = PerformanceInput.checked(w, channel)
         loop, input_signal = _with_input_w(loop, d_signal, w_input)
+    if has_input_delay(plant):  # u(t - h(t)): a second delay (simulate_input_delay.py)
+        if w is not None or disturbance is not None:
+            raise ValueError("w and disturbance are not supported with an input delay; use xi0")
+        opts = {"rtol": rtol, "atol": atol, "method": method, "strict": strict}
+        sol, U = simulate_input_delay(plant, design, loop, T, past, t_eval, **opts)
+        applied = applied_inputs(sol, U, plant, past)
+        return with_applied_inputs(_response(loop, sol, None, plant, design), applied, plant)
     checker = RealisationChecker(plant, strict=strict, design=design)
     if checker.needed:
         check_span(checker, T, _realisation_spacing(T, t_eval), t_eval)

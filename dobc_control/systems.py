@@ -18,8 +18,10 @@ import control as ct
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from ._plant_checks import _checked_delay, _checked_uncertainty
 from ._validation import as_matrix, as_vector, finite_number, positive_int, require_model
-from .exceptions import ModelTypeError, RealisationWarning, warn_user
+from .dead_time import checked_input_delay, describe_input_delay, transfer_function_state
+from .exceptions import ModelTypeError, warn_user
 
 __all__ = [
     "ExosystemDisturbance",
@@ -27,10 +29,6 @@ __all__ = [
     "UncertainDelaySystem",
 ]
 
-# Number of points, and the horizon, on which a callable tau(t) or F(t) is checked against (2), (4).
-_CHECK_POINTS = 2001
-_CHECK_HORIZON = 20.0
-_TOL = 1e-9
 # The StateSpace keywords the models pass on to python-control.
 _STATESPACE_KEYWORDS = ("name", "inputs", "outputs", "states", "dt")
 
@@ -135,6 +133,10 @@ class UncertainDelaySystem(PicklableStateSpace):
         :class:`~dobc_control.RealisationWarning` (the policy of
         :mod:`~dobc_control.realisation`: :func:`~dobc_control.simulate` raises for it with
         ``strict=True``); a negative delay is a ValueError.
+    input_delay, input_delay_max, input_delay_rate : optional
+        The input delay (dead time) of (I1), u(t - h(t)): h a constant or a function ``h(t)``,
+        its bound h_M and its rate bound mu_u < 1 (default 0), validated by
+        :func:`~dobc_control.dead_time.checked_input_delay`; default no input delay.
     F : callable, optional
         The uncertainty realisation ``F(t)``, shape (p, r), used in simulation; default zero. It
         is checked on a sample of [0, 20] against (4), :math:`\|F(t)\|_2 \le 1`, by the same
@@ -173,6 +175,9 @@ class UncertainDelaySystem(PicklableStateSpace):
         tau_rate: float = 0.0,
         tau: float | Callable[[float], float] | None = None,
         F: Callable[[float], ArrayLike] | None = None,
+        input_delay: float | Callable[[float], float] | None = None,
+        input_delay_max: float | None = None,
+        input_delay_rate: float = 0.0,
         **kwargs: Any,
     ) -> None:
         A = as_matrix(A, "A", (None, None))
@@ -188,6 +193,8 @@ class UncertainDelaySystem(PicklableStateSpace):
         self.tau_max, self.tau_rate = _delay_bounds(tau_max, tau_rate)
         self.tau = _checked_delay(tau, self.tau_max, self.tau_rate)
         self.F = _checked_uncertainty(F, self.Dunc.shape[1], self.E1.shape[0])
+        delays = checked_input_delay(input_delay, input_delay_max, input_delay_rate)
+        self.input_delay, self.input_delay_max, self.input_delay_rate = delays
         if kwargs.get("outputs") is None:
             kwargs["outputs"] = kwargs.get("states") or [f"x[{i}]" for i in range(n)]
         super().__init__(A, B, C, D, **kwargs)
@@ -222,7 +229,7 @@ class UncertainDelaySystem(PicklableStateSpace):
         """
         realised = isinstance(sys, ct.TransferFunction)
         if realised:
-            sys = ct.ss(sys)
+            sys = transfer_function_state(sys)
         if not isinstance(sys, ct.StateSpace) or isinstance(sys, UncertainDelaySystem):
             kind = type(sys).__name__
             raise ModelTypeError(
@@ -294,6 +301,9 @@ class UncertainDelaySystem(PicklableStateSpace):
             "tau_rate": self.tau_rate,
             "tau": self.tau,
             "F": self.F,
+            "input_delay": self.input_delay,
+            "input_delay_max": self.input_delay_max,
+            "input_delay_rate": self.input_delay_rate,
         }
 
     def __str__(self) -> str:
@@ -303,6 +313,7 @@ class UncertainDelaySystem(PicklableStateSpace):
             "",
             f"Delay: 0 <= tau(t) <= tau_max = {self.tau_max:g}, "
             f"d tau/dt <= tau_rate = {self.tau_rate:g}; {delay}",
+            *describe_input_delay(self.input_delay, self.input_delay_max, self.input_delay_rate),
             "",
             "Ad = " + "\n     ".join(str(self.Ad).splitlines()),
         ]
@@ -513,7 +524,21 @@ class ExosystemDisturbance(PicklableStateSpace):
 
 # -- validation helpers -------------------------------------------------------------------------
 
-_PLANT_KEYWORDS = ("Ad", "Dunc", "E1", "E2", "tau_max", "tau_rate", "tau", "F", "C", "D")
+_PLANT_KEYWORDS = (
+    "Ad",
+    "Dunc",
+    "E1",
+    "E2",
+    "tau_max",
+    "tau_rate",
+    "tau",
+    "F",
+    "C",
+    "D",
+    "input_delay",
+    "input_delay_max",
+    "input_delay_rate",
+)
 
 
 def _check_statespace_keywords(
@@ -593,87 +618,6 @@ def _delay_bounds(tau_max: float, tau_rate: float) -> tuple[float, float]:
     if not 0 <= tau_rate < 1:
         raise ValueError(f"tau_rate must satisfy 0 <= tau_rate < 1 (2); got {tau_rate:g}")
     return tau_max, tau_rate
-
-
-def _sample_times(horizon: float = _CHECK_HORIZON) -> NDArray:
-    return np.linspace(0.0, horizon, _CHECK_POINTS)
-
-
-def _checked_delay(
-    tau: float | Callable[[float], float] | None, tau_max: float, tau_rate: float
-) -> float | Callable[[float], float]:
-    """Validate the true delay against (2) (on a sample of [0, 20] for a callable)."""
-    if tau is None:
-        return tau_max
-    if not callable(tau):
-        value = finite_number(tau, "tau")
-        if value < 0:
-            raise ValueError(f"tau must be >= 0 (a delay; 2); got {value:g}")
-        if value > tau_max + _TOL:
-            _realisation_warning(f"tau = {value:g} lies outside [0, tau_max] = [0, {tau_max:g}]")
-        return value
-    times = _sample_times()
-    try:
-        values = np.array([float(tau(t)) for t in times])
-    except Exception as exc:  # a user's function: report what failed, not where
-        raise ValueError(
-            f"tau(t) must return a number for every t >= 0; it raised {exc!r}"
-        ) from exc
-    if not np.all(np.isfinite(values)):
-        raise ValueError("tau(t) must be finite on [0, 20]")
-    if values.min() < -_TOL:
-        raise ValueError(
-            f"tau(t) must be >= 0 (a delay; 2); on [0, 20] it reaches {values.min():.6g}"
-        )
-    if values.max() > tau_max + _TOL:
-        _realisation_warning(
-            f"tau(t) leaves [0, tau_max] = [0, {tau_max:g}] (2): on [0, 20] it ranges over "
-            f"[{values.min():.6g}, {values.max():.6g}]"
-        )
-    rate = np.diff(values) / np.diff(times)
-    if rate.max() > tau_rate + 1e-3 * max(1.0, tau_rate):
-        _realisation_warning(
-            f"the rate of tau(t) exceeds tau_rate = {tau_rate:g} (2): on [0, 20] it reaches "
-            f"{rate.max():.6g}"
-        )
-    return tau
-
-
-def _realisation_warning(message: str) -> None:
-    """A tau or F outside (2), (4): warned of here (no `strict`), as simulate does by default."""
-    note = "a design for these bounds is not certified for this realisation"
-    warn_user(f"{message}; {note} (simulate(..., strict=True) refuses it)", RealisationWarning)
-
-
-def _checked_uncertainty(
-    F: Callable[[float], ArrayLike] | None, p: int, r: int
-) -> Callable[[float], ArrayLike] | None:
-    """Validate the realisation F(t) against (4): shape (p, r), spectral norm <= 1."""
-    if F is None:
-        return None
-    if not callable(F):
-        raise ValueError(f"F must be a callable F(t) returning a ({p}, {r}) matrix; got {F!r}")
-    if p == 0:
-        raise ValueError("F needs the uncertainty structure Dunc, E1, E2 of (3)")
-    times = _sample_times()
-    try:
-        values = np.array([np.asarray(F(t), dtype=float) for t in times])
-    except Exception as exc:
-        raise ValueError(
-            f"F(t) must return a ({p}, {r}) matrix for every t; it raised {exc!r}"
-        ) from exc
-    if values.shape[1:] != (p, r):
-        raise ValueError(f"F(t) must return a ({p}, {r}) matrix; got shape {values.shape[1:]}")
-    if not np.all(np.isfinite(values)):
-        raise ValueError("F(t) must be finite")
-    norms = np.linalg.norm(values, ord=2, axis=(1, 2))
-    if norms.max() > 1 + 1e-9:
-        worst = times[np.argmax(norms)]
-        _realisation_warning(
-            f"F(t) leaves F(t)' F(t) <= I (4), i.e. spectral norm <= 1: at t = {worst:g} its "
-            f"norm is {norms.max():.6g}"
-        )
-    return F
 
 
 def _block_diag(blocks: Sequence[NDArray]) -> NDArray:

@@ -27,6 +27,7 @@ FAMILY_OPTION_DEFAULTS: dict[str, Any] = {
     "decay_rate": 0.0,
     "gain_bound": None,
     "unknown_rate": False,
+    "prediction_horizon": None,
 }
 
 
@@ -83,6 +84,7 @@ class SynthesisOptions:
     decay_rate: float = 0.0
     gain_bound: float | None = None
     unknown_rate: bool = False
+    prediction_horizon: float | None = None
     compensate: bool = True
     performance: HinfPerformance | None = None
     gamma: float | None = None
@@ -100,7 +102,9 @@ class SynthesisOptions:
     def family_options(self, plant: Any) -> FamilyOptions:
         """The options the family is built with for `plant` (the delays it covers)."""
         tau_max, tau_rate = self.family.covered_delays(plant, self.unknown_rate)
-        return FamilyOptions(tau_max, tau_rate, self.decay_rate, self.gain_bound)
+        return FamilyOptions(
+            tau_max, tau_rate, self.decay_rate, self.gain_bound, self.prediction_horizon
+        )
 
 
 def design_options(
@@ -113,6 +117,7 @@ def design_options(
     decay_rate: Any = 0.0,
     gain_bound: Any = None,
     unknown_rate: Any = False,
+    prediction_horizon: Any = None,
     compensate: Any = True,
     performance: Any = None,
     gamma: Any = None,
@@ -133,7 +138,11 @@ def design_options(
     """
     family = get_family(method)
     family_options = _family_options(
-        family, decay_rate=decay_rate, gain_bound=gain_bound, unknown_rate=unknown_rate
+        family,
+        decay_rate=decay_rate,
+        gain_bound=gain_bound,
+        unknown_rate=unknown_rate,
+        prediction_horizon=prediction_horizon,
     )
     synthesis = SynthesisOptions(
         family=family,
@@ -172,7 +181,15 @@ def _family_options(family: type, **given: Any) -> dict[str, Any]:
         "decay_rate": _number(given["decay_rate"], "decay_rate", "a number >= 0", lambda v: v >= 0),
         "gain_bound": None,
         "unknown_rate": _flag(given["unknown_rate"], "unknown_rate"),
+        "prediction_horizon": None,
     }
+    if given["prediction_horizon"] is not None:
+        values["prediction_horizon"] = _number(
+            given["prediction_horizon"],
+            "prediction_horizon",
+            "a number >= 0 (or None)",
+            lambda v: v >= 0,
+        )
     if given["gain_bound"] is not None:
         values["gain_bound"] = _number(
             given["gain_bound"], "gain_bound", "a number > 0 (or None)", lambda v: v > 0

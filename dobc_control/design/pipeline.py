@@ -64,6 +64,7 @@ def dobc_design(
     decay_rate: float = 0.0,
     gain_bound: float | None = None,
     unknown_rate: bool = False,
+    prediction_horizon: float | None = None,
     performance: HinfPerformance | None = None,
     gamma: float | None = None,
     executor: Executor | None = None,
@@ -144,6 +145,11 @@ def dobc_design(
         kappa > 0: require ||K||_2 <= kappa by the LMI (S13) (X >= I, ||Y|| <= kappa); the
         returned K's norm is recomputed with numpy. Conservative: the smallest feasible kappa
         of (S13) is above the smallest gain norm of all certifiable designs.
+    prediction_horizon : float, optional
+        ``method="input-delay"`` only: h0 of the predictive compensation
+        u = K x - V e^{W h0} xi_hat (theory page, (I3)). Default: the plant's input delay when
+        it is a constant, else input_delay_max / 2 (``design.prediction_horizon`` says which
+        was used). 0 is the plain compensation u = K x - d_hat.
     unknown_rate : bool
         Delay-dependent method only: certify every delay in [0, tau_max] whatever its rate
         (the Q term of (S3) is dropped), ignoring ``plant.tau_rate``.
@@ -213,6 +219,7 @@ def dobc_design(
         decay_rate=decay_rate,
         gain_bound=gain_bound,
         unknown_rate=unknown_rate,
+        prediction_horizon=prediction_horizon,
         compensate=compensate,
         performance=performance,
         gamma=gamma,
@@ -373,6 +380,7 @@ def _pair(
         family=family,
         tau_max=family.options.tau_max,
         tau_rate=family.options.tau_rate,
+        prediction_horizon=getattr(family, "prediction_horizon", None),
         decay_rate=family.options.decay_rate,
         gain_bound=family.options.gain_bound,
         max_eig=base.max_eig,

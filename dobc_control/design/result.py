@@ -16,6 +16,7 @@ from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
+from scipy.linalg import expm
 
 from .._validation import as_matrix
 from ..lmi.core.data import Theorem1Data
@@ -109,6 +110,10 @@ class ControllerObserver:
         The channel w -> z the design bounds (checked against the models).
     hinf_report : HinfReport or None
         The numpy check of LMI (H7) (or (H9)) at the certificate.
+    prediction_horizon : float or None
+        For a plant with input delay (``method="input-delay"``): h0 of the compensation
+        u = K x - V e^{W h0} xi_hat (I3), which :func:`~dobc_control.simulate` applies; None
+        otherwise (u = K x - d_hat).
     """
 
     controller: PicklableStateSpace
@@ -136,6 +141,7 @@ class ControllerObserver:
     gamma: float | None = None
     performance: HinfPerformance | None = field(default=None, repr=False)
     hinf_report: HinfReport | None = field(default=None, repr=False)
+    prediction_horizon: float | None = None
 
     def __iter__(self) -> Iterator[PicklableStateSpace]:
         return iter((self.controller, self.observer))
@@ -214,11 +220,14 @@ class ControllerObserver:
         )
         A, Ad, B, W, V = data.A, data.Ad, data.B, data.W, data.V
         error = W + L @ B @ V
+        # (I3): with an input delay the estimate is read h0 ahead, V e^{W h0} xi_hat.
+        horizon = metadata.get("prediction_horizon") or 0.0
+        read = V @ expm(W * horizon) if horizon else V
         observer = PicklableStateSpace(
             error,
             np.hstack([L @ A - error @ L, L @ Ad, L @ B]),
-            V,
-            np.hstack([-V @ L, np.zeros((m, n)), np.zeros((m, m))]),
+            read,
+            np.hstack([-read @ L, np.zeros((m, n)), np.zeros((m, m))]),
             inputs=x_labels + [_delayed_label(s) for s in x_labels] + u_labels,
             outputs=d_hat_labels,
             states=[f"sigma[{i}]" for i in range(q)],

@@ -13,6 +13,7 @@
 from .delay_dependent import DelayDependent
 from .family import (
     FAMILIES,
+    INPUT_DELAY_FAMILY,
     BorderRows,
     FamilyOptions,
     LMIFamily,
@@ -20,16 +21,20 @@ from .family import (
     get_family,
     register_family,
 )
+from .input_delay import InputDelay
 from .theorem1 import Theorem1
 
 register_family(Theorem1)
 register_family(DelayDependent)
+register_family(InputDelay)
+INPUT_DELAY_FAMILY.append(InputDelay.name)
 
 __all__ = [
     "FAMILIES",
     "BorderRows",
     "DelayDependent",
     "FamilyOptions",
+    "InputDelay",
     "LMIFamily",
     "Theorem1",
     "check_family",

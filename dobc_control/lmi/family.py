@@ -28,6 +28,7 @@ if TYPE_CHECKING:
 
 __all__ = [
     "FAMILIES",
+    "INPUT_DELAY_FAMILY",
     "REQUIRED_MEMBERS",
     "BorderRows",
     "FamilyOptions",
@@ -35,6 +36,7 @@ __all__ = [
     "LMIModel",
     "check_family",
     "get_family",
+    "refuse_input_delay",
     "register_family",
 ]
 
@@ -52,6 +54,8 @@ class FamilyOptions:
     tau_rate: float | None
     decay_rate: float = 0.0
     gain_bound: float | None = None
+    #: h0 of a predictive compensation (an input-delay family); None: the family's default.
+    prediction_horizon: float | None = None
 
 
 @dataclass(frozen=True)
@@ -213,3 +217,20 @@ def get_family(method: Any) -> type:
             )
         return FAMILIES[method]
     return check_family(method)
+
+
+#: The family that certifies plants with an input delay (set by :mod:`dobc_control.lmi`).
+INPUT_DELAY_FAMILY: list[str] = []
+
+
+def refuse_input_delay(plant: Any, name: str, why: str) -> None:
+    """A ValueError, naming the plant's input delay and the family that covers it, when a
+    family without an input-delay term is given a plant with one."""
+    bound = getattr(plant, "input_delay_max", 0.0)
+    if bound > 0 or callable(getattr(plant, "input_delay", 0.0)):
+        covers = f"use method={INPUT_DELAY_FAMILY[0]!r}" if INPUT_DELAY_FAMILY else ""
+        raise ValueError(
+            f"plant: an input delay (input_delay_max = {bound:g}) is not covered by "
+            f"method={name!r}: {why}; {covers} (the delay-dependent synthesis with predictive "
+            "compensation, which certifies u(t - h(t)) for 0 <= h(t) <= input_delay_max)"
+        )

@@ -35,6 +35,11 @@ class Theorem1Data:
     tau_rate: float
     #: The delay bound tau_M of (2): not in (14), only in its decay-rate form (S12).
     tau_max: float = 0.0
+    #: The input delay's bound h_M and rate bound mu_u (I1), and the prediction horizon h0 of
+    #: the compensation (I3) by default: the realised constant delay, else h_M / 2.
+    input_delay_max: float = 0.0
+    input_delay_rate: float = 0.0
+    prediction_horizon: float = 0.0
 
     @classmethod
     def from_models(cls, plant: UncertainDelaySystem, exo: ExosystemDisturbance) -> Theorem1Data:
@@ -57,6 +62,7 @@ class Theorem1Data:
             V=exo.V,
             tau_rate=plant.tau_rate,
             tau_max=plant.tau_max,
+            **_input_delay(plant),
         )
 
     @property
@@ -93,6 +99,15 @@ class Theorem1Data:
             if np.linalg.matrix_rank(pencil, tol=1e-9 * scale) < q:
                 bad.append(lam)
         return np.array(bad)
+
+
+def _input_delay(plant: UncertainDelaySystem) -> dict[str, float]:
+    """The input delay's fields of the data: h_M, mu_u and the default horizon h0."""
+    bound = float(getattr(plant, "input_delay_max", 0.0))
+    h = getattr(plant, "input_delay", 0.0)
+    horizon = 0.5 * bound if callable(h) else float(h)
+    rate = float(getattr(plant, "input_delay_rate", 0.0))
+    return {"input_delay_max": bound, "input_delay_rate": rate, "prediction_horizon": horizon}
 
 
 def check_alpha(alpha: object) -> tuple[float, float, float, float]:

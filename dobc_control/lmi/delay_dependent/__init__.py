@@ -14,7 +14,7 @@ from numpy.typing import NDArray
 
 from ..core.data import Theorem1Data
 from ..core.size import SDPSize
-from ..family import BorderRows, FamilyOptions
+from ..family import BorderRows, FamilyOptions, refuse_input_delay
 from .check import DelayDependentReport, check_delay_dependent_certificate, delay_dependent_matrix
 from .model import (
     DD_UNKNOWNS,
@@ -56,6 +56,7 @@ class DelayDependent:
     @classmethod
     def covered_delays(cls, plant: Any, unknown_rate: bool) -> tuple[float, float | None]:
         """(plant.tau_max, plant.tau_rate), the rate None with `unknown_rate`."""
+        refuse_input_delay(plant, cls.name, "(S11) models the state delay alone")
         if not (math.isfinite(plant.tau_max) and plant.tau_max > 0):
             raise ValueError(
                 "plant.tau_max must be a positive, finite delay bound for method='delay-dependent' "

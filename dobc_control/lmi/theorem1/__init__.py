@@ -14,7 +14,7 @@ from numpy.typing import NDArray
 
 from ..core.data import Theorem1Data, check_alpha
 from ..core.size import SDPSize
-from ..family import BorderRows, FamilyOptions
+from ..family import BorderRows, FamilyOptions, refuse_input_delay
 from .check import CertificateReport, check_certificate, lmi14_matrix
 from .model import Theorem1Problem, build_theorem1_problem, theorem1_size
 
@@ -53,6 +53,7 @@ class Theorem1:
     def covered_delays(cls, plant: Any, unknown_rate: bool) -> tuple[float, float | None]:
         """(inf, plant.tau_rate): (14) holds for every delay of rate at most tau_rate."""
         del unknown_rate  # not an option of (14): refused before this is asked
+        refuse_input_delay(plant, cls.name, "(14) has no term for u(t - h)")
         return math.inf, plant.tau_rate
 
     @staticmethod

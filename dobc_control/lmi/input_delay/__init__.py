@@ -1,0 +1,143 @@
+"""The input-delay DOBC synthesis LMI (I9) of the theory page, as an LMI family.
+
+For plants with u(t - h(t)), 0 <= h(t) <= h_M, h' <= mu_u < 1 (and optionally a state delay):
+:mod:`.model` poses (I9) in PICOS, :mod:`.check` evaluates it with numpy (never PICOS); the
+family class :class:`InputDelay` is what the design pipeline and the registry know.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import replace
+from typing import Any, ClassVar
+
+from numpy.typing import NDArray
+
+from ..core.data import Theorem1Data
+from ..core.size import SDPSize
+from ..family import FamilyOptions
+from .check import InputDelayReport, check_input_delay_certificate, input_delay_matrix
+from .model import InputDelayProblem, build_input_delay_problem, input_delay_size
+
+__all__ = [
+    "InputDelay",
+    "InputDelayProblem",
+    "InputDelayReport",
+    "build_input_delay_problem",
+    "check_input_delay_certificate",
+    "input_delay_matrix",
+    "input_delay_size",
+]
+
+
+class InputDelay:
+    """LMI (I9): every input delay 0 <= h(t) <= h_M with h' <= mu_u, and the plant's state
+    delay 0 <= tau(t) <= tau_M, tau' <= tau_D; the point is the scalars (epsilon, rho) of
+    (I7), (I8). The compensation predicts the disturbance h0 ahead (I3)."""
+
+    name: ClassVar[str] = "input-delay"
+    lmi: ClassVar[str] = "(I9)"
+    title: ClassVar[str] = "input-delay (I9)"
+    point_name: ClassVar[str] = "scalars"
+    point_help: ClassVar[str] = "(epsilon, rho) > 0"
+    point_label: ClassVar[str] = "scalars (epsilon, rho)"
+    point_size: ClassVar[int] = 2
+    default_point: ClassVar[str] = "search"
+    options: ClassVar[frozenset[str]] = frozenset(
+        {"decay_rate", "gain_bound", "unknown_rate", "prediction_horizon"}
+    )
+    #: The plants this family certifies and the others refuse (read by the registry).
+    covers_input_delay: ClassVar[bool] = True
+
+    def __init__(self, data: Theorem1Data, options: FamilyOptions) -> None:
+        horizon = getattr(options, "prediction_horizon", None)
+        if horizon is not None:
+            data = replace(data, prediction_horizon=float(horizon))
+        self.data = data
+        self.options = options
+
+    @property
+    def prediction_horizon(self) -> float:
+        """h0 of the compensation u = K x - V e^{W h0} xi_hat (I3)."""
+        return self.data.prediction_horizon
+
+    @classmethod
+    def covered_delays(cls, plant: Any, unknown_rate: bool) -> tuple[float, float | None]:
+        """(plant.tau_max, plant.tau_rate) of the state delay (the rate None with
+        `unknown_rate`); the input delay's bounds are read from the plant with the data."""
+        bound = getattr(plant, "input_delay_max", 0.0)
+        if not (math.isfinite(bound) and bound > 0):
+            raise ValueError(
+                f"plant.input_delay_max must be a positive, finite bound for method={cls.name!r} "
+                f"(the h_M of (I1) the certificate covers); got {bound!r}: for a plant without "
+                "input delay use method='delay-dependent'"
+            )
+        return plant.tau_max, None if unknown_rate else plant.tau_rate
+
+    @staticmethod
+    def check_point(point: Any) -> tuple[float, ...]:
+        try:
+            values = tuple(float(v) for v in point)
+        except (TypeError, ValueError) as exc:
+            raise ValueError(
+                f"scalars must be (epsilon, rho) > 0 or 'search'; got {point!r}"
+            ) from exc
+        if len(values) != 2 or not all(math.isfinite(v) and v > 0 for v in values):
+            raise ValueError(f"scalars must be (epsilon, rho) > 0 or 'search'; got {point!r}")
+        return values
+
+    def describe(self) -> str:
+        d = self.data
+        return (
+            f"input-delay, LMI (I9): 0 <= h <= {d.input_delay_max:g}, h' <= "
+            f"{d.input_delay_rate:g}, prediction h0 = {d.prediction_horizon:g}; state delay "
+            f"0 <= tau <= {self.options.tau_max:g}"
+        )
+
+    def _extra(self) -> dict[str, Any]:
+        o = self.options
+        return {
+            "tau_rate": o.tau_rate,
+            "horizon": self.prediction_horizon,
+            "decay_rate": o.decay_rate,
+        }
+
+    def size(self, *, observer_decay: bool) -> SDPSize:
+        return input_delay_size(
+            self.data,
+            known_rate=self.options.tau_rate is not None,
+            gain_bound=self.options.gain_bound is not None,
+            observer_decay=observer_decay,
+        )
+
+    def build(
+        self, point: tuple[float, ...], *, bound: float, observer_decay: float, normalised: bool
+    ) -> InputDelayProblem:
+        del normalised  # (I9)'s constant blocks are -I already
+        return build_input_delay_problem(
+            self.data,
+            point,  # type: ignore[arg-type]
+            bound=bound,
+            observer_decay=observer_decay,
+            gain_bound=self.options.gain_bound,
+            **self._extra(),
+        )
+
+    def check(
+        self, point: tuple[float, ...], certificate: Mapping[str, NDArray]
+    ) -> InputDelayReport:
+        return check_input_delay_certificate(
+            self.data,
+            point,
+            certificate,
+            gain_bound=self.options.gain_bound,
+            **self._extra(),  # type: ignore[arg-type]
+        )
+
+    def matrix(self, point: tuple[float, ...], certificate: Mapping[str, NDArray]) -> NDArray:
+        return input_delay_matrix(self.data, point, certificate, **self._extra())[0]  # type: ignore[arg-type]
+
+    def border_rows(self) -> None:
+        """No H-infinity border yet (its rows would be x, e and xdot; not derived)."""
+        return None
