@@ -156,7 +156,7 @@ def input_delay_matrix(
     put("x", "x", A @ X + X @ A.T + 2 * beta * X + Qh + Rh - w_h * Zh)
     put("e", "e", observer_block(data.W, B, data.V, P2, c["H"]) + 2 * beta * P2 + c["G"])
     # (I6): Jensen and the reciprocally convex combination on [t - h_M, t] (input delay).
-    put("x", "x(t-h)", w_h * (Zh - Sh))
+    put("x", "x(t-h)", B @ Y + w_h * (Zh - Sh))
     put("x", "x(t-h_M)", w_h * Sh)
     put("x(t-h)", "x(t-h)", -(1 - mu) * w_h * Qh - w_h * (2 * Zh - Sh - Sh.T))
     put("x(t-h)", "x(t-h_M)", w_h * (Zh - Sh))

@@ -163,7 +163,7 @@ def _i9_blocks(
     top = AX + AX.T + 2 * beta * X + Qh + Rh - ch * Zh
     blk: dict[tuple[str, str], object] = {
         ("e", "e"): observer_block(W, B, V, P2, H) + 2 * beta * P2 + G,
-        ("x", "x(t-h)"): ch * (Zh - Sh),
+        ("x", "x(t-h)"): B * Y + ch * (Zh - Sh),
         ("x", "x(t-h_M)"): ch * Sh,
         ("x(t-h)", "x(t-h)"): -(1 - mu) * ch * Qh - ch * (2 * Zh - Sh - Sh.T),
         ("x(t-h)", "x(t-h_M)"): ch * (Zh - Sh),
