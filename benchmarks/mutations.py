@@ -72,7 +72,34 @@ ORIG = "tests/test_original_coordinates.py"
 DDE = "tests/test_dde_exact.py"
 RULES = "tests/test_rule_invariants.py"
 
+INPUT = "tests/test_input_delay.py"
+
 MUTANTS: list[Mutant] = [
+    # -- (I9), the input-delay family, and its loop u(t - h)
+    _m(
+        "i9-missing-BY",
+        "(I9) (x, x(t-h)): B Y dropped, the delayed feedback's coupling (both copies)",
+        [
+            ("B @ Y + w_h * (Zh - Sh)", "w_h * (Zh - Sh)", 1),
+            ("B * Y + ch * (Zh - Sh)", "ch * (Zh - Sh)", 1),
+        ],
+        [INPUT + "::test_certified_input_delay_lies_below_the_exact_margin_of_its_gain"],
+    ),
+    _m(
+        "input-delay-no-prediction",
+        "(I3): the observer's output read as V xi_hat, not V e^{W h0} xi_hat",
+        [("read = V @ expm(W * horizon) if horizon else V", "read = V", 1)],
+        [INPUT + "::test_prediction_cancels_the_modelled_disturbance_on_a_fopdt_plant"],
+    ),
+    _m(
+        "input-delay-applied-now",
+        "(I4): the stepper applies u(t) instead of u(t - h(t))",
+        [("return lm.M0 - N @ U, lm.M1, N @ U, U", "return lm.M0, lm.M1, 0 * N @ U, U", 1)],
+        [
+            INPUT + "::test_the_applied_input_is_the_control_delayed",
+            INPUT + "::test_prediction_cancels_the_modelled_disturbance_on_a_fopdt_plant",
+        ],
+    ),
     # -- (S11): the three that certified unstable loops
     _m(
         "s11-exp-weight-on-Z",

@@ -14,7 +14,6 @@ import pytest
 import dobc_control as dc
 from dobc_control.dead_time import checked_input_delay
 
-
 # -- the model ------------------------------------------------------------------------------------
 
 
@@ -72,12 +71,13 @@ def test_delay_independent_and_state_delay_methods_refuse_an_input_delay():
 
 
 def test_scalar_input_delay_margin_is_the_closed_form():
-    """x' = a x + b u(t - h), u = k x: stable exactly for h < arccos(-a/(bk)) / sqrt((bk)^2 - a^2)."""
+    """x' = a x + b u(t - h), u = k x: stable exactly for
+    h < arccos(-a/(bk)) / sqrt((bk)^2 - a^2) (bk < -|a|)."""
     for a, b, k in ((0.5, 1.0, -2.0), (-0.3, 2.0, -1.0), (0.0, 1.0, -1.5)):
         bk = b * k
         exact = math.acos(-a / bk) / math.sqrt(bk**2 - a**2)
         assert abs(dc.delay_margin(a, bk) - exact) < 1e-9
-        (lo, hi), *rest = dc.stable_delay_intervals(a, bk, 2 * exact)
+        ((lo, hi),) = dc.stable_delay_intervals(a, bk, 2 * exact)
         assert lo == 0.0 and abs(hi - exact) < 1e-9
         # At the margin the rightmost roots sit on the imaginary axis at sqrt((bk)^2 - a^2).
         roots = dc.rightmost_roots(a, bk, exact, k=2)
@@ -85,7 +85,7 @@ def test_scalar_input_delay_margin_is_the_closed_form():
         assert abs(roots[0].real) < 1e-8
 
 
-# -- the synthesis (I9) -----------------------------------------------------------------------------
+# -- the synthesis (I9) ---------------------------------------------------------------------------
 
 
 def test_certified_input_delay_lies_below_the_exact_margin_of_its_gain():
@@ -117,7 +117,7 @@ def test_the_prediction_horizon_default_is_half_the_bound_for_a_varying_delay():
     assert design.prediction_horizon == 0.2
 
 
-# -- the loop with u(t - h) -------------------------------------------------------------------------
+# -- the loop with u(t - h) -----------------------------------------------------------------------
 
 
 def test_prediction_cancels_the_modelled_disturbance_on_a_fopdt_plant():

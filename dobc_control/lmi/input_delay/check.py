@@ -153,7 +153,7 @@ def input_delay_matrix(
     def put(i: str, j: str, value: NDArray) -> None:
         blocks[i, j] = blocks.get((i, j), 0) + value
 
-    put("x", "x", A @ X + X @ A.T + 2 * beta * X + Qh + Rh - w_h * Zh)
+    put("x", "x", A @ X + X @ A.T + (2 * beta) * X + Qh + Rh - w_h * Zh)
     put("e", "e", observer_block(data.W, B, data.V, P2, c["H"]) + 2 * beta * P2 + c["G"])
     # (I6): Jensen and the reciprocally convex combination on [t - h_M, t] (input delay).
     put("x", "x(t-h)", B @ Y + w_h * (Zh - Sh))

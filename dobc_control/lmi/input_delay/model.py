@@ -160,7 +160,7 @@ def _i9_blocks(
     ch = math.exp(-2 * beta * hm)
     Qh, Rh, Zh, Sh = (u[k] for k in ("Q_h", "R_h", "Z_h", "S_h"))
     AX = A * X
-    top = AX + AX.T + 2 * beta * X + Qh + Rh - ch * Zh
+    top = AX + AX.T + (2 * beta) * X + Qh + Rh - ch * Zh
     blk: dict[tuple[str, str], object] = {
         ("e", "e"): observer_block(W, B, V, P2, H) + 2 * beta * P2 + G,
         ("x", "x(t-h)"): B * Y + ch * (Zh - Sh),
