@@ -109,8 +109,8 @@ __all__ = [
 
 #: Names that moved out of this namespace: name -> the module that holds them now.
 _MOVED = {
-    "CertificateReport": "dobc_control.lmi.theorem1.model",
-    "DelayDependentReport": "dobc_control.lmi.stability.model",
+    "CertificateReport": "dobc_control.lmi.theorem1",
+    "DelayDependentReport": "dobc_control.lmi.delay_dependent",
     "DDEResult": "dobc_control.dde",
     "LinearRHS": "dobc_control.dde",
     "solve_dde": "dobc_control.dde",
