@@ -4,6 +4,7 @@ the harmonic steady state, campaigns."""
 from .baselines import RobustFeedback, robust_state_feedback, verify_robust_feedback
 from .campaign_store import Campaign, CampaignStoreWarning, open_campaign
 from .delay_dependent import DelayStabilityResult, delay_dependent_stability
+from .delay_margins import delay_margin, stable_delay_intervals
 from .design_analysis import DesignAnalysis, analyse_design
 from .harmonic import (
     HarmonicSteadyState,
@@ -14,7 +15,7 @@ from .harmonic import (
 from .metrics import peak, settling_time, steady_state_error
 from .montecarlo import MonteCarloResponse, TraceSample, monte_carlo, sample_traces
 from .robustness import MarginResult, delay_rate_margin, max_delay, uncertainty_margin
-from .roots import delay_margin, rightmost_roots, spectral_abscissa, stable_delay_intervals
+from .roots import rightmost_roots, spectral_abscissa
 
 __all__ = [
     "Campaign",

@@ -19,8 +19,9 @@ from numpy.typing import NDArray
 from .._validation import checked_flag, require_model
 from ..design import ControllerObserver
 from ..systems import ExosystemDisturbance, UncertainDelaySystem
+from .delay_margins import delay_margin, stable_delay_intervals
 from .robustness import MarginResult, delay_rate_margin, uncertainty_margin
-from .roots import delay_margin, rightmost_roots, stable_delay_intervals
+from .roots import rightmost_roots
 
 __all__ = ["DesignAnalysis", "analyse_design"]
 
