@@ -90,8 +90,8 @@ class LMIModel(Protocol):
 class LMIFamily(Protocol):
     """The protocol of a synthesis LMI family (see the module's docstring).
 
-    Class attributes
-    ----------------
+    Attributes
+    ----------
     name : str
         The registry name, what ``dobc_design(method=...)`` takes.
     lmi : str
