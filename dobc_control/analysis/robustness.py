@@ -72,6 +72,7 @@ from ..lmi import get_family
 from ..lmi.hinf.model import BORDERED_NAMES
 from ..parallel import check_executor, k_section
 from ..systems import ExosystemDisturbance, UncertainDelaySystem
+from .delay_search import active_scalars, bracket_guess, poll_points, warm_section
 
 __all__ = [
     "MarginResult",
@@ -116,6 +117,13 @@ class MarginResult:
     rounds : int
         Rounds of designs: equal to `solves` for the serial bisection; with an executor each
         round's designs run at once (:func:`~dobc_control.parallel.k_section`).
+    observer_decay : float
+        The observer decay beta of `design` (every eigenvalue of W + L B V has real part below
+        -beta); for :func:`max_delay` with the automatic decay, the one chosen at `value`.
+    observer_solves : int
+        LMI solves of the automatic observer decay at `value` (not in `lmi_solves`).
+    strategy : str
+        How the bound was searched: ``"bisection"`` or ``"warm"`` (:func:`max_delay`).
     """
 
     parameter: str
@@ -129,6 +137,9 @@ class MarginResult:
     lmi_solves: int = 0
     lmi: str = "(14)"
     rounds: int = 0
+    observer_decay: float = 0.0
+    observer_solves: int = 0
+    strategy: str = "bisection"
 
     @property
     def cap_reached(self) -> bool:
@@ -142,8 +153,11 @@ class MarginResult:
         text = (
             f"{self.parameter} margin of {self.lmi}: {self.value:.6g} (bracket [{lo:.6g}, "
             f"{hi:.6g}], hi {end}; {self.solves} designs, {self.lmi_solves} LMI solves, "
-            f"{self.time:.2f} s)"
+            f"{self.time:.2f} s; observer decay {self.observer_decay:.3g}"
         )
+        if self.observer_solves:
+            text += f", chosen by {self.observer_solves} more solves"
+        text += ")"
         if self.cap_reached:
             text += "; the cap was reached: certified at the cap itself"
         return text
@@ -311,16 +325,23 @@ def max_delay(
     tol: float = 0.01,
     executor: Executor | None = None,
     progress: bool | None = None,
+    strategy: str = "warm",
     **design_kw: Any,
 ) -> MarginResult:
     """Largest delay bound tau_max that the delay-dependent LMI (S11) certifies, and its design.
 
-    Bisection on [tol, tau_cap] down to a bracket of width `tol`, with
+    A search on [tol, tau_cap] down to a bracket of width `tol`, with
     ``dobc_design(..., method="delay-dependent")`` at each point; valid because the certified
     bounds form an interval (theory page, "Monotone in h"). The cap is needed: a plant may be
     certifiable for very large delays (by large gains); a ``gain_bound`` makes the bound finite.
-    With an `executor`, a k-section instead (module docstring, *Parallel rounds*).
-    When the cap itself is certified, the result says so (``cap_reached``).
+    With an `executor`, a k-section (module docstring, *Parallel rounds*). When the cap itself
+    is certified, the result says so (``cap_reached``).
+
+    The observer follows the rules of :func:`dobc_design`: with ``observer_decay="auto"``
+    (default) the search runs on (S11) alone and the design at the bound found is then given the
+    automatic observer decay (a few more solves, ``observer_solves``); the result reports the
+    decay (``observer_decay``), and a slow observer is warned about. A number fixes the decay
+    at every point of the search.
 
     Parameters
     ----------
@@ -337,15 +358,22 @@ def max_delay(
         As for :func:`uncertainty_margin`.
     progress : bool or None
         As for :func:`uncertainty_margin`.
+    strategy : {"warm", "bisection"}
+        ``"warm"`` (default, serial only): each bound is solved at the scalars of the last
+        certified one and a few moves around them, and the first bounds above a certificate
+        come from its exact delay margin (:mod:`~dobc_control.analysis.delay_search`): an
+        order of magnitude fewer solves. ``"bisection"``: the whole scalar search at every
+        bisection point. Both are the same with fixed `scalars`, up to the order of the points.
     **design_kw
         Passed to :func:`dobc_design` (``scalars``, ``decay_rate``, ``gain_bound``, ``bound``,
-        ``observer_decay``, ...); ``observer_decay`` defaults to 0 here.
+        ``observer_decay``, ...).
 
     Returns
     -------
     MarginResult
-        ``value`` the largest certified tau_max, ``design`` its design, ``solves`` and
-        ``lmi_solves`` the counts, ``cap_reached``.
+        ``value`` the largest certified tau_max, ``design`` its design, ``observer_decay`` its
+        observer's decay, ``solves``, ``lmi_solves`` and ``observer_solves`` the counts,
+        ``cap_reached``.
 
     Raises
     ------
@@ -376,11 +404,16 @@ def max_delay(
         design_kw = {**design_kw, "unknown_rate": True}
     else:
         rate_changes = {"tau_rate": tau_rate}
-    return _bisect(
+    if strategy not in ("warm", "bisection"):
+        raise ValueError(f"strategy must be 'warm' or 'bisection'; got {strategy!r}")
+    auto_decay = design_kw.get("observer_decay", "auto") == "auto"
+    make_plant = functools.partial(_with_delay_bound, plant, **rate_changes)
+    design_kw = {"method": "delay-dependent", **design_kw}
+    result = _bisect(
         "tau_max",
-        functools.partial(_with_delay_bound, plant, **rate_changes),
+        make_plant,
         exo,
-        {"method": "delay-dependent", **design_kw},
+        {**design_kw, "observer_decay": 0.0} if auto_decay else design_kw,
         lo=tol,
         hi=tau_cap,
         hi_solved=True,
@@ -388,7 +421,18 @@ def max_delay(
         lmi="(S11)",
         executor=check_executor(executor),
         progress=progress,
+        warm=strategy == "warm",
     )
+    if auto_decay:
+        # The automatic decay at the bound found, at its certified scalars (dobc_design's rule).
+        found = dobc_design(
+            make_plant(result.value),
+            exo,
+            **{**design_kw, "scalars": result.design.scalars, "observer_decay": "auto"},
+        )
+        result.design, result.observer_solves = found, _solves_of(found)
+    result.observer_decay = result.design.observer_decay
+    return result
 
 
 # -- helpers ------------------------------------------------------------------------------------
@@ -446,12 +490,40 @@ def _design_at(
         found = design()
     except InfeasibleLMIError as exc:
         return _Attempt(None, exc, spent + (1 if exc.solves is None else exc.solves))
+    return _Attempt(found, None, spent + _solves_of(found))
+
+
+def _solves_of(found: ControllerObserver) -> int:
+    """The LMI solves a design made: its search, its automatic decay, its H-infinity solves."""
     # An H-infinity design logs each of its solves (scales, gammas) in solver["solves"].
     hinf = found.solver.get("solves")
     hinf = hinf if isinstance(hinf, list) else None
     solves = found.solver.get("search", {}).get("solves", 1 if hinf is None else 0)
-    solves += found.solver.get("auto_decay", {}).get("solves", 0) + len(hinf or ())
-    return _Attempt(found, None, spent + solves)
+    return solves + found.solver.get("auto_decay", {}).get("solves", 0) + len(hinf or ())
+
+
+def _warm_probe(
+    make_plant: Callable[[float], UncertainDelaySystem],
+    exo: ExosystemDisturbance,
+    design_kw: dict[str, Any],
+    value: float,
+    start: tuple[float, ...] | None,
+) -> _Attempt:
+    """One bound of the warm search (:mod:`.delay_search`): the scalars of the last certified
+    bound and their moves, the first that certifies; at the first bound, the search's own start
+    (1, 1) and, if it fails there, the whole search."""
+    if start is None:
+        return _design_at(make_plant, exo, design_kw, value, scalars=(1.0, 1.0))
+    plant = make_plant(value)
+    box = design_kw.get("search_box", (1e-3, 1e3))
+    spent, error = 0, None
+    for point in poll_points(start, active_scalars(plant, exo), box):
+        attempt = _design_at(make_plant, exo, {**design_kw, "scalars": point}, value)
+        spent += attempt.lmi_solves
+        if attempt.certified:
+            return _Attempt(attempt.design, None, spent)
+        error = attempt.error
+    return _Attempt(None, error, spent)
 
 
 def _bisect(
@@ -467,9 +539,10 @@ def _bisect(
     lmi: str = "(14)",
     executor: Executor | None = None,
     progress: bool | None = None,
+    warm: bool = False,
 ) -> MarginResult:
-    """Bisection (a k-section with an executor) on a monotone feasibility: certified on
-    [0, value], not beyond hi."""
+    """Bisection (a k-section with an executor; with `warm` and no executor, the warm search of
+    :mod:`.delay_search`) on a monotone feasibility: certified on [0, value], not beyond hi."""
     start = time.perf_counter()
     family = get_family(design_kw.get("method", "theorem1"))
     searched = family.point_name == "scalars" and "scalars" not in design_kw
@@ -479,17 +552,29 @@ def _bisect(
     with warnings.catch_warnings(), bar:
         # A thread pool's workers share this filter: it bounds their own catch_warnings.
         warnings.simplefilter("ignore", SlowObserverWarning)
-        section = k_section(
-            functools.partial(_design_at, make_plant, exo, design_kw),
-            _certified,
-            lo,
-            hi,
-            tol=tol,
-            evaluate_hi=hi_solved,
-            executor=executor,
-            hint=_scalars if searched else None,
-            on_round=bar.update,
-        )
+        warm = warm and executor is None
+        if warm:
+            probe = _warm_probe if searched else _fixed_probe
+            section = warm_section(
+                functools.partial(probe, make_plant, exo, design_kw),
+                lo,
+                hi,
+                tol,
+                functools.partial(_next_bound, cap=hi),
+                on_round=bar.update,
+            )
+        else:
+            section = k_section(
+                functools.partial(_design_at, make_plant, exo, design_kw),
+                _certified,
+                lo,
+                hi,
+                tol=tol,
+                evaluate_hi=hi_solved,
+                executor=executor,
+                hint=_scalars if searched else None,
+                on_round=bar.update,
+            )
     attempts = section.evaluations
     history = [(value, attempt.certified, attempt.level) for value, attempt in attempts]
     if not section.lo_passed:
@@ -516,7 +601,24 @@ def _bisect(
         sum(attempt.lmi_solves for _, attempt in attempts),
         lmi,
         section.rounds,
+        strategy="warm" if warm else "bisection",
     )
+
+
+def _fixed_probe(
+    make_plant: Callable[[float], UncertainDelaySystem],
+    exo: ExosystemDisturbance,
+    design_kw: dict[str, Any],
+    value: float,
+    start: tuple[float, ...] | None,
+) -> _Attempt:
+    """One bound of the warm search at the given scalars (one solve)."""
+    del start
+    return _design_at(make_plant, exo, design_kw, value)
+
+
+def _next_bound(design: ControllerObserver, h: float, *, cap: float) -> float:
+    return bracket_guess(design, h, cap)
 
 
 def _rounds(lo: float, hi: float, tol: float) -> int:
