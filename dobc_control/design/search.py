@@ -27,6 +27,7 @@ __all__ = [
     "AUTO_DECAY_CAP",
     "SEARCH_FIRST_STEP",
     "SEARCH_LAST_STEP",
+    "active_coordinates",
     "auto_observer_decay",
     "loop_abscissa",
     "search_point",
@@ -130,6 +131,10 @@ def search_point(
     decade. The level t is informative on both sides of feasibility, so the search descends
     from an infeasible start towards feasible alphas.
 
+    Only the coordinates that enter the LMI are searched (:func:`active_coordinates`): without
+    uncertainty (S11) has no epsilon, and the search moves rho alone, along the same path as the
+    two-scalar search (whose epsilon moves never change the level), in half the solves.
+
     With an `executor`, each round solves at once as many alphas as the executor has workers:
     the next ones on the serial search's path, guessing the outcomes not yet known
     (:func:`~dobc_control.parallel.compass_search`). The moves are the serial search's own, so
@@ -139,10 +144,12 @@ def search_point(
     if not (math.isfinite(lo) and math.isfinite(hi) and lo < hi):
         raise ValueError(f"search_box must be (low, high) with 0 < low < high; got {box!r}")
     dims, lmi, name = family.point_size, family.lmi, family.point_name
+    start = tuple(min(max(0.0, lo), hi) for _ in range(dims))
+    active = active_coordinates(family)
     search = compass_search(
-        functools.partial(_solve_at_point, solve, decay),
+        functools.partial(_solve_at_point, solve, decay, start, active),
         _level,
-        tuple(min(max(0.0, lo), hi) for _ in range(dims)),
+        tuple(start[i] for i in active),
         (lo, hi),
         first_step=SEARCH_FIRST_STEP,
         last_step=SEARCH_LAST_STEP,
@@ -170,10 +177,26 @@ def search_point(
     return best, log
 
 
-def _solve_at_point(solve: Solve, decay: float, point: tuple[float, ...]) -> SolvedLMI[Any]:
-    """The normalised solve at alpha (or (epsilon, rho)) = 10**point (run by a worker with an
-    executor)."""
-    return solve(tuple(10.0**c for c in point), observer_decay=decay, normalised=True)
+def active_coordinates(family: Any) -> tuple[int, ...]:
+    """The coordinates of a family's point that enter its LMI (``family.active_point()`` when
+    the family has it, else all): the search moves only these, the others stay at its start."""
+    active = getattr(family, "active_point", None)
+    return tuple(range(family.point_size)) if active is None else tuple(active())
+
+
+def _solve_at_point(
+    solve: Solve,
+    decay: float,
+    start: tuple[float, ...],
+    active: tuple[int, ...],
+    point: tuple[float, ...],
+) -> SolvedLMI[Any]:
+    """The normalised solve at alpha (or (epsilon, rho)) = 10**point, `point` giving the active
+    coordinates and `start` the others (run by a worker with an executor)."""
+    full = list(start)
+    for i, c in zip(active, point, strict=True):
+        full[i] = c
+    return solve(tuple(10.0**c for c in full), observer_decay=decay, normalised=True)
 
 
 def _level(solved: SolvedLMI[Any]) -> float:

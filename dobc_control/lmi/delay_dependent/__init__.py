@@ -75,6 +75,11 @@ class DelayDependent:
             raise ValueError(f"scalars must be (epsilon, rho) > 0 or 'search'; got {point!r}")
         return values
 
+    def active_point(self) -> tuple[int, ...]:
+        """The scalars that enter (S11): (epsilon, rho), or rho alone (index 1) without
+        uncertainty, where the rows of epsilon's S-procedure (S8) are absent."""
+        return (0, 1) if self.data.has_uncertainty else (1,)
+
     def describe(self) -> str:
         rate = self.options.tau_rate
         rate_text = "any rate" if rate is None else f"tau' <= {rate:g}"

@@ -36,6 +36,11 @@ __all__ = ["HinfProblem", "HinfSolution", "as_family", "build_hinf_problem", "so
 PHASE1_MARGINS = (1e-3, 1e-6)
 #: When phase 1's solution fails the numpy check, phase 2 is tried at its gamma times these.
 GAMMA_SLACKS = (1.1, 2.0)
+#: Phase-2 bisections in log(gamma) below the smallest certified gamma when a given gamma is
+#: refused (:meth:`_Solver.descend`).
+DESCENT_STEPS = 4
+#: ... over [max(refused, DESCENT_RANGE * smallest), smallest].
+DESCENT_RANGE = 0.1
 #: The scales s of (H5) searched first (decades), then refined by half and quarter decades.
 SCALE_GRID = tuple(10.0**k for k in range(-2, 3))
 
@@ -165,7 +170,12 @@ def solve_hinf(
     at half and quarter decades around the best) and keeps the smallest certified gamma; a
     phase-1 solution that fails the numpy check is retried in phase 2 at its gamma times
     :data:`GAMMA_SLACKS`. With a given gamma, phase 2 runs at that gamma for each scale and
-    keeps the smallest level t. A given `scale` replaces the search. The report's
+    keeps the smallest level t; when no scale certifies it there, the search of ``gamma=None``
+    runs, and its certificate is returned, checked at the given gamma, when its gamma_star is
+    below it: certified gammas are monotone, a certificate at gamma_star proves every larger
+    gamma ((H8): the bordered matrix only grows more negative with gamma). An error names the
+    smallest gamma_star of every certificate the solves found. A given `scale` replaces the
+    search. The report's
     ``certified_gamma`` (H8) is recomputed from the certificate, never read from the solver.
     `family`, `method` and `inner_options` are as for :func:`build_hinf_problem`.
 
@@ -181,9 +191,7 @@ def solve_hinf(
     if gamma is None:
         best = solve.smallest_gamma(scales, refine=scale is None)
     else:
-        found = [solve.phase2(float(gamma), s) for s in scales]
-        certified = [o for o in found if o is not None]
-        best = min(certified, key=lambda o: o.info["t"]) if certified else None
+        best = solve.at_gamma(float(gamma), scales, refine=scale is None)
     if best is not None:
         best.info["solves"] = solve.log
         return best
@@ -200,12 +208,11 @@ def solve_hinf(
         )
     hint = ""
     if gamma is not None:
-        smallest = solve.smallest_gamma(scales, refine=False)
         hint = (
             "; no gamma up to the bound is certified"
-            if smallest is None
-            else f"; the smallest certified gamma is {smallest.report.certified_gamma:.6g} "
-            "(gamma=None minimises it)"
+            if solve.smallest is None
+            else f"; the smallest certified gamma is {solve.smallest.report.certified_gamma:.6g} "
+            "(every gamma above it is certified)"
         )
     raise InfeasibleLMIError(
         f"LMI {lmi} could not be certified at the smallest gamma tried, {min(tried):.6g}{hint}",
@@ -239,6 +246,8 @@ class _Solver:
 
     def __post_init__(self) -> None:
         self.log: list[dict[str, Any]] = []
+        #: The certificate of smallest gamma_star (H8) among all that passed the numpy check.
+        self.smallest: HinfSolution | None = None
 
     def _solve(
         self, gamma: float | None, scale: float, margin: float = PHASE1_MARGINS[0]
@@ -269,7 +278,54 @@ class _Solver:
         outcome["check"] = "passed" if report.feasible else "failed the numpy check"
         if not report.feasible:
             return None
-        return HinfSolution(certificate=certificate, report=report, info=dict(outcome))
+        found = HinfSolution(certificate=certificate, report=report, info=dict(outcome))
+        if self.smallest is None or report.certified_gamma < self.smallest.report.certified_gamma:
+            self.smallest = found
+        return found
+
+    def at_gamma(
+        self, gamma: float, scales: tuple[float, ...], *, refine: bool
+    ) -> HinfSolution | None:
+        """A certificate at the given gamma: phase 2 at each scale (the smallest level t), or,
+        when none certifies, the smallest-gamma search's certificate checked at `gamma`."""
+        found = [self.phase2(gamma, s) for s in scales]
+        certified = [o for o in found if o is not None]
+        if certified:
+            return min(certified, key=lambda o: o.info["t"])
+        self.smallest_gamma(scales, refine=refine)
+        if self.smallest is not None and not self.smallest.report.certified_gamma < gamma:
+            self.descend(gamma)
+        best = self.smallest
+        if best is None or not best.report.certified_gamma < gamma:
+            return None
+        # (H8): the certificate at gamma_star < gamma proves gamma too; the numpy check at gamma.
+        scale = best.report.scale
+        report = check_bordered(
+            self.family, self.alpha, self.performance, best.certificate, gamma, scale
+        )
+        if not report.feasible:
+            return None
+        info = {**best.info, "gamma": gamma, "reused": "the certificate of the smallest gamma"}
+        return HinfSolution(certificate=best.certificate, report=report, info=info)
+
+    def descend(self, refused: float) -> None:
+        """Phase 2 between a refused gamma and the smallest certified one, at the latter's
+        scale: :data:`DESCENT_STEPS` bisections in log(gamma) over at most a decade, so that a
+        message names the smallest certified gamma the solves can reach (phase 1's margin
+        keeps it above)."""
+        assert self.smallest is not None
+        scale = self.smallest.report.scale
+        hi = self.smallest.report.certified_gamma
+        lo = max(refused, DESCENT_RANGE * hi)
+        for _ in range(DESCENT_STEPS):
+            mid = math.sqrt(lo * hi)
+            found = self.phase2(mid, scale)
+            if found is None:
+                lo = mid
+            else:
+                hi = min(mid, found.report.certified_gamma)
+            if hi <= refused:
+                return
 
     def phase2(self, gamma: float, scale: float) -> HinfSolution | None:
         """A strictly feasible certificate at (gamma, scale), or None."""
