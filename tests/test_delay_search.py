@@ -8,6 +8,7 @@ without uncertainty).
 
 from __future__ import annotations
 
+import sys
 import types
 import warnings
 
@@ -113,3 +114,22 @@ def test_max_delay_with_a_given_decay_keeps_it_at_every_point():
 def test_max_delay_bad_strategy_is_named():
     with pytest.raises(ValueError, match="strategy must be 'warm' or 'bisection'"):
         dc.max_delay(bounded_delay.plant(), HARMONIC, strategy="fast")
+
+
+def test_the_searches_show_their_solves_on_a_terminal_only(capsys, monkeypatch):
+    pytest.importorskip("tqdm")
+    plant = bounded_delay.plant()
+    kw = {"method": "delay-dependent", "observer_decay": "auto"}
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", dc.SlowObserverWarning)
+        design = dc.dobc_design(plant, HARMONIC, **kw)  # no terminal: tqdm's disable=None
+        assert capsys.readouterr().err == ""
+        monkeypatch.setattr(sys.stderr, "isatty", lambda: True, raising=False)
+        dc.dobc_design(plant, HARMONIC, **kw)
+        perf = dc.HinfPerformance(Bw=[[0.0], [1.0]], Cz=[[1.0, 0.0]])
+        hinf = dc.dobc_design(plant, HARMONIC, scalars=design.scalars, performance=perf, **kw)
+    shown = capsys.readouterr().err
+    solves = design.solver["search"]["solves"]
+    assert "search of scalars for (S11)" in shown and f"lmi_solves={solves}" in shown
+    assert "automatic observer decay" in shown
+    assert "scale search of (H9)" in shown and f"lmi_solves={len(hinf.solver['solves'])}" in shown

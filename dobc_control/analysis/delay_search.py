@@ -33,8 +33,6 @@ import math
 from collections.abc import Callable
 from typing import Any
 
-import numpy as np
-
 from ..lmi.core.data import Theorem1Data
 from ..parallel import Section
 from .roots import delay_margin

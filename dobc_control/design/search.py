@@ -17,6 +17,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from .._progress import SolveBar
 from ..exceptions import InfeasibleLMIError
 from ..lmi.core.data import Theorem1Data
 from ..lmi.core.solve import CheckReport, SolvedLMI
@@ -69,6 +70,7 @@ def auto_observer_decay(
 
     def attempt(beta: float) -> tuple[SolvedLMI, CheckReport] | None:
         solved = solve(plain.alpha, observer_decay=beta, normalised=normalised)
+        bar.tick()
         try:
             checked = solved.verified()
         except InfeasibleLMIError:
@@ -79,21 +81,22 @@ def auto_observer_decay(
 
     best: tuple[SolvedLMI, CheckReport] | None = None
     chosen = 0.0
-    if rate > 0:
-        top = 2 * cap
-        if attempt(top) is not None:
-            chosen = cap
-        else:
-            # beta = top * 2**e: e = 0 is infeasible; bisect e over [-8, 0] to half a unit.
-            lo, hi = -8.0, 0.0
-            for _ in range(4):
-                mid = 0.5 * (lo + hi)
-                if attempt(top * 2.0**mid) is not None:
-                    lo = mid
-                else:
-                    hi = mid
-            chosen = AUTO_DECAY_BACKOFF * top * 2.0**lo
-        best = attempt(chosen)
+    with SolveBar("automatic observer decay") as bar:
+        if rate > 0:
+            top = 2 * cap
+            if attempt(top) is not None:
+                chosen = cap
+            else:
+                # beta = top * 2**e: e = 0 is infeasible; bisect e over [-8, 0] to half a unit.
+                lo, hi = -8.0, 0.0
+                for _ in range(4):
+                    mid = 0.5 * (lo + hi)
+                    if attempt(top * 2.0**mid) is not None:
+                        lo = mid
+                    else:
+                        hi = mid
+                chosen = AUTO_DECAY_BACKOFF * top * 2.0**lo
+            best = attempt(chosen)
     log["solves"] = len(log["tried"])
     if best is None:
         plain.info["auto_decay"] = {**log, "chosen": 0.0}
@@ -146,15 +149,21 @@ def search_point(
     dims, lmi, name = family.point_size, family.lmi, family.point_name
     start = tuple(min(max(0.0, lo), hi) for _ in range(dims))
     active = active_coordinates(family)
-    search = compass_search(
-        functools.partial(_solve_at_point, solve, decay, start, active),
-        _level,
-        tuple(start[i] for i in active),
-        (lo, hi),
-        first_step=SEARCH_FIRST_STEP,
-        last_step=SEARCH_LAST_STEP,
-        executor=executor,
-    )
+    evaluate = functools.partial(_solve_at_point, solve, decay, start, active)
+    with SolveBar(f"search of {name} for {lmi}") as bar:
+        if executor is None:
+            evaluate = _ticking(evaluate, bar)
+        search = compass_search(
+            evaluate,
+            _level,
+            tuple(start[i] for i in active),
+            (lo, hi),
+            first_step=SEARCH_FIRST_STEP,
+            last_step=SEARCH_LAST_STEP,
+            executor=executor,
+        )
+        if executor is not None:
+            bar.tick(len(search.evaluations))
     best, solves = search.result, list(search.evaluations.values())
     log = {
         "objective": f"normalised level t of {lmi}",
@@ -175,6 +184,17 @@ def search_point(
         refusal.solves = len(solves)
         raise refusal
     return best, log
+
+
+def _ticking(evaluate: Callable[..., Any], bar: SolveBar) -> Callable[..., Any]:
+    """`evaluate`, counting each call on the bar (the serial search; a worker cannot)."""
+
+    def counted(*args: Any) -> Any:
+        result = evaluate(*args)
+        bar.tick()
+        return result
+
+    return counted
 
 
 def active_coordinates(family: Any) -> tuple[int, ...]:

@@ -23,6 +23,7 @@ from typing import Any
 import numpy as np
 import picos
 
+from ..._progress import SolveBar
 from ...exceptions import InfeasibleLMIError
 from ...performance import HinfPerformance
 from ..core.solve import read_values, solve_problem
@@ -188,10 +189,11 @@ def solve_hinf(
     family, decay = as_family(family, method, inner_options)
     solve = _Solver(family, alpha, performance, solver, options, bound, decay)
     scales = SCALE_GRID if scale is None else (float(scale),)
-    if gamma is None:
-        best = solve.smallest_gamma(scales, refine=scale is None)
-    else:
-        best = solve.at_gamma(float(gamma), scales, refine=scale is None)
+    with SolveBar(f"scale search of {bordered_name(family)}") as solve.bar:
+        if gamma is None:
+            best = solve.smallest_gamma(scales, refine=scale is None)
+        else:
+            best = solve.at_gamma(float(gamma), scales, refine=scale is None)
     if best is not None:
         best.info["solves"] = solve.log
         return best
@@ -248,6 +250,7 @@ class _Solver:
         self.log: list[dict[str, Any]] = []
         #: The certificate of smallest gamma_star (H8) among all that passed the numpy check.
         self.smallest: HinfSolution | None = None
+        self.bar: SolveBar | None = None
 
     def _solve(
         self, gamma: float | None, scale: float, margin: float = PHASE1_MARGINS[0]
@@ -264,6 +267,8 @@ class _Solver:
             observer_decay=self.observer_decay,
         )
         outcome = solve_problem(model.problem, self.solver, self.options)
+        if self.bar is not None:
+            self.bar.tick()
         ok = outcome.pop("ok") and model.level.value is not None
         level = float(model.level.np) if ok else None
         stated = float(model.gamma.np) if ok and gamma is None else gamma
