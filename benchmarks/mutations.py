@@ -71,6 +71,8 @@ LIMITS = "tests/test_lmi_limits.py"
 ORIG = "tests/test_original_coordinates.py"
 DDE = "tests/test_dde_exact.py"
 RULES = "tests/test_rule_invariants.py"
+SEARCH = "tests/test_delay_search.py"
+GAMMA = "tests/test_hinf_gamma.py"
 
 MUTANTS: list[Mutant] = [
     # -- (S11): the three that certified unstable loops
@@ -196,6 +198,73 @@ MUTANTS: list[Mutant] = [
         "observer_decay='auto' without its back-off",
         [("chosen = AUTO_DECAY_BACKOFF * top", "chosen = top", 1)],
         [RULES + "::test_auto_observer_decay_backs_off_from_the_feasible_limit"],
+    ),
+    # -- the searches with fewer solves (issue 23) and monotone gammas (issue 18, item 1)
+    _m(
+        "warm-refused-bound-kept",
+        "max_delay's warm search: a refused bisection point becomes the certified low end",
+        [
+            (
+                "            section.hi = h\n    return section",
+                "            section.lo = h\n    return section",
+                1,
+            )
+        ],
+        [
+            SEARCH
+            + "::test_max_delay_warm_search_is_certified_fast_and_gives_the_observer_its_decay"
+        ],
+    ),
+    _m(
+        "warm-guess-past-cap",
+        "the bracket's guess from the delay margin is not capped",
+        [("return min(cap, max(margin, 2.0 * h))", "return max(margin, 2.0 * h)", 1)],
+        [SEARCH + "::test_bracket_guess_is_the_exact_delay_margin_of_the_loop"],
+    ),
+    _m(
+        "inert-epsilon-always",
+        "(S11)'s epsilon is left out of the search even with uncertainty",
+        [("return (0, 1) if self.data.has_uncertainty else (1,)", "return (1,)", 1)],
+        [SEARCH + "::test_epsilon_does_not_enter_s11_without_uncertainty_so_only_rho_is_searched"],
+    ),
+    _m(
+        "max-delay-observer-decay-dropped",
+        "max_delay keeps observer_decay=0 (no automatic decay at the bound)",
+        [
+            (
+                'auto_decay = design_kw.get("observer_decay", "auto") == "auto"',
+                "auto_decay = False",
+                1,
+            )
+        ],
+        [
+            SEARCH
+            + "::test_max_delay_warm_search_is_certified_fast_and_gives_the_observer_its_decay"
+        ],
+    ),
+    _m(
+        "hinf-no-monotone-reuse",
+        "a refused gamma above the smallest certified one is not given its certificate",
+        [
+            (
+                "        best = self.smallest\n        if best is None or",
+                "        best = None\n        if best is None or",
+                1,
+            )
+        ],
+        [GAMMA + "::test_twice_the_minimised_gamma_is_certified_on_the_tank"],
+    ),
+    _m(
+        "hinf-message-largest",
+        "the message's smallest certified gamma keeps the largest found",
+        [
+            (
+                "report.certified_gamma < self.smallest.report.certified_gamma",
+                "report.certified_gamma > self.smallest.report.certified_gamma",
+                1,
+            )
+        ],
+        [GAMMA + "::test_the_smallest_certified_gamma_of_a_message_is_certifiable_on_the_motor"],
     ),
 ]
 

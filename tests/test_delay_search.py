@@ -19,6 +19,8 @@ import dobc_control as dc
 from dobc_control.analysis.delay_search import active_scalars, bracket_guess, poll_points
 from dobc_control.examples import bounded_delay
 from dobc_control.lmi.core.data import Theorem1Data
+from dobc_control.lmi.delay_dependent import DelayDependent
+from dobc_control.lmi.family import FamilyOptions
 
 HARMONIC = bounded_delay.exosystem()
 
@@ -68,6 +70,8 @@ def test_epsilon_does_not_enter_s11_without_uncertainty_so_only_rho_is_searched(
     # With uncertainty both scalars enter, and both move.
     uncertain = plant.replace(Dunc=[[1.0], [0.0]], E1=[[0.1, 0.0]], E2=[[0.0, 0.1]])
     assert active_scalars(uncertain, HARMONIC) == (0, 1)
+    family = DelayDependent(Theorem1Data.from_models(uncertain, HARMONIC), FamilyOptions(1.0, 0.2))
+    assert family.active_point() == (0, 1) and design.family.active_point() == (1,)
     assert Theorem1Data.from_models(uncertain, HARMONIC).has_uncertainty
     assert len(poll_points((1.0, 1.0), (0, 1), (1e-3, 1e3))) == 5
 

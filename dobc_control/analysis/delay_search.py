@@ -20,7 +20,8 @@ DOBC synthesis" allow far fewer:
   the certified gain itself could reach, and at least a doubling, until one is refused; the
   bisection then runs between the last certified and the first refused bound. (:math:`m(K)` is
   an upper bound on what *this* K can be certified for, not on what (S11) certifies with other
-  gains: on the classic plant the design at h = 0.01 has m = 1.62, and (S11) certifies 2.0.)
+  gains: on the classic plant the searched design at h = 0.01 has m = 1.62, and (S11)
+  certifies 2.0.)
 
 Every value reported is certified (each design passes its numpy check), so the result is
 sound whatever the path; the path only decides how close to the search's bound it gets.
