@@ -8,6 +8,11 @@ bound, the number of LMI solves (the scalar search included) and the wall time; 
 the repeats are printed.
 
 Run:  python benchmarks/bench_max_delay.py [--repeats 1] [--cap 10] [--tol 0.05] [--modes fixed]
+      [--strategies bisection warm]   (with PYTHONPATH at the checkout to bench it)
+
+Both strategies run with observer_decay=0 (the margin of (S11) alone); the search mode's
+"bisection" row still benefits from the rho-only search on these plants without uncertainty
+(benchmarks/bench_fewer_solves.py restores the two-scalar search for the "before" figures).
 
 The search mode on the 10-state system takes several minutes a run on a 2-core machine.
 """
@@ -56,24 +61,42 @@ def main() -> None:
         help="fixed: the scalars of a design at tau_max = 1, one solve a step; search: the "
         "scalar search at every step",
     )
+    parser.add_argument(
+        "--strategies",
+        nargs="+",
+        default=["bisection", "warm"],
+        choices=["bisection", "warm"],
+        help="max_delay's strategy= (bisection: the whole search at every point; warm: the "
+        "scalars reused and the bracket from the delay margin), printed side by side",
+    )
     args = parser.parse_args()
     for name, (plant, exo) in (("classic (n=2)", classic()), ("coupled (n=10)", ten_states())):
         scalars = dc.dobc_design(plant, exo, method="delay-dependent", observer_decay=0.0).scalars
         for mode in args.modes:
-            extra = {"scalars": scalars} if mode == "fixed" else {}
-            times, solves, bounds = [], [], []
-            for _ in range(args.repeats):
-                start = time.perf_counter()
-                result = dc.max_delay(plant, exo, tau_cap=args.cap, tol=args.tol, **extra)
-                times.append(time.perf_counter() - start)
-                solves.append(result.lmi_solves)
-                bounds.append(result.value)
-            print(
-                f"{name:15s} {mode:6s} tau_max certified {statistics.median(bounds):.4g} "
-                f"(cap {args.cap:g}, tol {args.tol:g}); "
-                f"LMI solves {statistics.median(solves):.0f}; "
-                f"median time {statistics.median(times):.2f} s over {args.repeats} runs"
-            )
+            for strategy in args.strategies:
+                extra = {"scalars": scalars} if mode == "fixed" else {}
+                times, solves, bounds = [], [], []
+                for _ in range(args.repeats):
+                    start = time.perf_counter()
+                    result = dc.max_delay(
+                        plant,
+                        exo,
+                        tau_cap=args.cap,
+                        tol=args.tol,
+                        strategy=strategy,
+                        observer_decay=0.0,
+                        progress=False,
+                        **extra,
+                    )
+                    times.append(time.perf_counter() - start)
+                    solves.append(result.lmi_solves)
+                    bounds.append(result.value)
+                print(
+                    f"{name:15s} {mode:6s} {strategy:9s} tau_max certified "
+                    f"{statistics.median(bounds):.4g} (cap {args.cap:g}, tol {args.tol:g}); "
+                    f"LMI solves {statistics.median(solves):.0f}; "
+                    f"median time {statistics.median(times):.2f} s over {args.repeats} runs"
+                )
 
 
 if __name__ == "__main__":
