@@ -54,6 +54,7 @@ low end at the round's start (the serial bisection: of the last certified point)
 
 from __future__ import annotations
 
+import contextlib
 import functools
 import math
 import time
@@ -425,12 +426,14 @@ def max_delay(
     )
     if auto_decay:
         # The automatic decay at the bound found, at its certified scalars (dobc_design's rule).
-        found = dobc_design(
-            make_plant(result.value),
-            exo,
-            **{**design_kw, "scalars": result.design.scalars, "observer_decay": "auto"},
-        )
-        result.design, result.observer_solves = found, _solves_of(found)
+        # (A bordered LMI refused at the chosen decay keeps the design without one.)
+        with contextlib.suppress(InfeasibleLMIError):
+            found = dobc_design(
+                make_plant(result.value),
+                exo,
+                **{**design_kw, "scalars": result.design.scalars, "observer_decay": "auto"},
+            )
+            result.design, result.observer_solves = found, _solves_of(found)
     result.observer_decay = result.design.observer_decay
     return result
 
