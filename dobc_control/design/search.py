@@ -17,6 +17,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from .._progress import SolveBar
 from ..exceptions import InfeasibleLMIError
 from ..lmi.core.data import Theorem1Data
 from ..lmi.core.solve import CheckReport, SolvedLMI
@@ -27,6 +28,7 @@ __all__ = [
     "AUTO_DECAY_CAP",
     "SEARCH_FIRST_STEP",
     "SEARCH_LAST_STEP",
+    "active_coordinates",
     "auto_observer_decay",
     "loop_abscissa",
     "search_point",
@@ -68,6 +70,7 @@ def auto_observer_decay(
 
     def attempt(beta: float) -> tuple[SolvedLMI, CheckReport] | None:
         solved = solve(plain.alpha, observer_decay=beta, normalised=normalised)
+        bar.tick()
         try:
             checked = solved.verified()
         except InfeasibleLMIError:
@@ -78,21 +81,22 @@ def auto_observer_decay(
 
     best: tuple[SolvedLMI, CheckReport] | None = None
     chosen = 0.0
-    if rate > 0:
-        top = 2 * cap
-        if attempt(top) is not None:
-            chosen = cap
-        else:
-            # beta = top * 2**e: e = 0 is infeasible; bisect e over [-8, 0] to half a unit.
-            lo, hi = -8.0, 0.0
-            for _ in range(4):
-                mid = 0.5 * (lo + hi)
-                if attempt(top * 2.0**mid) is not None:
-                    lo = mid
-                else:
-                    hi = mid
-            chosen = AUTO_DECAY_BACKOFF * top * 2.0**lo
-        best = attempt(chosen)
+    with SolveBar("automatic observer decay") as bar:
+        if rate > 0:
+            top = 2 * cap
+            if attempt(top) is not None:
+                chosen = cap
+            else:
+                # beta = top * 2**e: e = 0 is infeasible; bisect e over [-8, 0] to half a unit.
+                lo, hi = -8.0, 0.0
+                for _ in range(4):
+                    mid = 0.5 * (lo + hi)
+                    if attempt(top * 2.0**mid) is not None:
+                        lo = mid
+                    else:
+                        hi = mid
+                chosen = AUTO_DECAY_BACKOFF * top * 2.0**lo
+            best = attempt(chosen)
     log["solves"] = len(log["tried"])
     if best is None:
         plain.info["auto_decay"] = {**log, "chosen": 0.0}
@@ -130,6 +134,10 @@ def search_point(
     decade. The level t is informative on both sides of feasibility, so the search descends
     from an infeasible start towards feasible alphas.
 
+    Only the coordinates that enter the LMI are searched (:func:`active_coordinates`): without
+    uncertainty (S11) has no epsilon, and the search moves rho alone, along the same path as the
+    two-scalar search (whose epsilon moves never change the level), in half the solves.
+
     With an `executor`, each round solves at once as many alphas as the executor has workers:
     the next ones on the serial search's path, guessing the outcomes not yet known
     (:func:`~dobc_control.parallel.compass_search`). The moves are the serial search's own, so
@@ -139,15 +147,23 @@ def search_point(
     if not (math.isfinite(lo) and math.isfinite(hi) and lo < hi):
         raise ValueError(f"search_box must be (low, high) with 0 < low < high; got {box!r}")
     dims, lmi, name = family.point_size, family.lmi, family.point_name
-    search = compass_search(
-        functools.partial(_solve_at_point, solve, decay),
-        _level,
-        tuple(min(max(0.0, lo), hi) for _ in range(dims)),
-        (lo, hi),
-        first_step=SEARCH_FIRST_STEP,
-        last_step=SEARCH_LAST_STEP,
-        executor=executor,
-    )
+    start = tuple(min(max(0.0, lo), hi) for _ in range(dims))
+    active = active_coordinates(family)
+    evaluate = functools.partial(_solve_at_point, solve, decay, start, active)
+    with SolveBar(f"search of {name} for {lmi}") as bar:
+        if executor is None:
+            evaluate = _ticking(evaluate, bar)
+        search = compass_search(
+            evaluate,
+            _level,
+            tuple(start[i] for i in active),
+            (lo, hi),
+            first_step=SEARCH_FIRST_STEP,
+            last_step=SEARCH_LAST_STEP,
+            executor=executor,
+        )
+        if executor is not None:
+            bar.tick(len(search.evaluations))
     best, solves = search.result, list(search.evaluations.values())
     log = {
         "objective": f"normalised level t of {lmi}",
@@ -170,10 +186,37 @@ def search_point(
     return best, log
 
 
-def _solve_at_point(solve: Solve, decay: float, point: tuple[float, ...]) -> SolvedLMI[Any]:
-    """The normalised solve at alpha (or (epsilon, rho)) = 10**point (run by a worker with an
-    executor)."""
-    return solve(tuple(10.0**c for c in point), observer_decay=decay, normalised=True)
+def _ticking(evaluate: Callable[..., Any], bar: SolveBar) -> Callable[..., Any]:
+    """`evaluate`, counting each call on the bar (the serial search; a worker cannot)."""
+
+    def counted(*args: Any) -> Any:
+        result = evaluate(*args)
+        bar.tick()
+        return result
+
+    return counted
+
+
+def active_coordinates(family: Any) -> tuple[int, ...]:
+    """The coordinates of a family's point that enter its LMI (``family.active_point()`` when
+    the family has it, else all): the search moves only these, the others stay at its start."""
+    active = getattr(family, "active_point", None)
+    return tuple(range(family.point_size)) if active is None else tuple(active())
+
+
+def _solve_at_point(
+    solve: Solve,
+    decay: float,
+    start: tuple[float, ...],
+    active: tuple[int, ...],
+    point: tuple[float, ...],
+) -> SolvedLMI[Any]:
+    """The normalised solve at alpha (or (epsilon, rho)) = 10**point, `point` giving the active
+    coordinates and `start` the others (run by a worker with an executor)."""
+    full = list(start)
+    for i, c in zip(active, point, strict=True):
+        full[i] = c
+    return solve(tuple(10.0**c for c in full), observer_decay=decay, normalised=True)
 
 
 def _level(solved: SolvedLMI[Any]) -> float:
