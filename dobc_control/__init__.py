@@ -46,7 +46,7 @@ from .analysis import (
     verify_robust_feedback,
 )
 from .design import ControllerObserver, dobc_design, verify_certificate
-from .exceptions import DesignError, InfeasibleLMIError, SlowObserverWarning
+from .exceptions import DesignError, InfeasibleLMIError, SlowLoopWarning, SlowObserverWarning
 from .performance import HinfPerformance, InactiveChannelWarning
 from .plotting import plot_response
 from .realisation import RealisationError, RealisationWarning
@@ -74,6 +74,7 @@ __all__ = [
     "RealisationError",
     "RealisationWarning",
     "RobustFeedback",
+    "SlowLoopWarning",
     "SlowObserverWarning",
     "TraceSample",
     "UncertainDelaySystem",

@@ -12,6 +12,7 @@ __all__ = [
     "ModelTypeError",
     "RealisationError",
     "RealisationWarning",
+    "SlowLoopWarning",
     "SlowObserverWarning",
 ]
 
@@ -50,6 +51,17 @@ class SlowObserverWarning(UserWarning):
     Issued by :func:`~dobc_control.dobc_design` when the slowest mode of W + L B V is more than
     ten times slower than that of the nominal loop A + Ad + B K: the estimate d_hat would lag the
     disturbance long after the state has settled.
+    """
+
+
+class SlowLoopWarning(UserWarning):
+    """A certified loop that hardly regulates: much slower than lqr's loop with the same weights.
+
+    Issued by :func:`~dobc_control.dobc_design` when the slowest mode of the nominal delay-free
+    loop A + Ad + B K is more than ten times slower than that of the LQR loop of
+    ``control.lqr(A + Ad, B, Q, R)`` (Q = I, R = I when the design has no weights): the
+    certificate holds, but the state decays on a time scale an engineer would not keep. The
+    guaranteed-cost objective (``objective="cost"``) minimises a bound on lqr's cost instead.
     """
 
 

@@ -14,12 +14,23 @@ from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
+import numpy as np
+from numpy.typing import NDArray
+
 from .._validation import checked_flag, finite_number, positive_number
 from ..lmi import FAMILIES, FamilyOptions, get_family
+from ..lmi.core.cost import CostWeights
 from ..lmi.core.size import DEFAULT_MEMORY_LIMIT
 from ..performance import HinfPerformance
 
-__all__ = ["SolverOptions", "SynthesisOptions", "design_options"]
+__all__ = ["DEFAULT_OBJECTIVE", "OBJECTIVES", "SolverOptions", "SynthesisOptions", "design_options"]
+
+#: The objectives of a design: ``"feasibility"``, the level t of ``M <= t I`` (the paper's
+#: feasibility problem), or ``"cost"``, the expected guaranteed cost (G7) with lqr's weights.
+OBJECTIVES = ("feasibility", "cost")
+#: The objective when none is given and no Q, R are: the feasibility problem (see
+#: :func:`~dobc_control.dobc_design`).
+DEFAULT_OBJECTIVE = "feasibility"
 
 #: The synthesis options a family may use (:attr:`LMIFamily.options`), with their defaults:
 #: a value other than the default is refused by a family that does not use it.
@@ -74,6 +85,10 @@ class SynthesisOptions:
         An H-infinity channel bordered onto the family's LMI.
     gamma : float or None
         The gamma to certify with `performance` (None: minimise it).
+    objective : str
+        ``"feasibility"`` or ``"cost"`` (:data:`OBJECTIVES`).
+    Q, R : ndarray or None
+        The weights of the cost (G1), checked symmetric (Q PSD, R PD); None: identity.
     """
 
     family: type
@@ -86,6 +101,9 @@ class SynthesisOptions:
     compensate: bool = True
     performance: HinfPerformance | None = None
     gamma: float | None = None
+    objective: str = DEFAULT_OBJECTIVE
+    Q: NDArray | None = field(default=None, compare=False)
+    R: NDArray | None = field(default=None, compare=False)
 
     @property
     def auto_decay(self) -> bool:
@@ -100,7 +118,23 @@ class SynthesisOptions:
     def family_options(self, plant: Any) -> FamilyOptions:
         """The options the family is built with for `plant` (the delays it covers)."""
         tau_max, tau_rate = self.family.covered_delays(plant, self.unknown_rate)
-        return FamilyOptions(tau_max, tau_rate, self.decay_rate, self.gain_bound)
+        cost = None
+        if self.objective == "cost":
+            cost = CostWeights(*self.weights(plant), tau0=float(plant.tau_max))
+        return FamilyOptions(tau_max, tau_rate, self.decay_rate, self.gain_bound, cost)
+
+    def weights(self, plant: Any) -> tuple[NDArray, NDArray]:
+        """(Q, R) for `plant`: the given weights, checked against its sizes, or identities."""
+        n, m = plant.nstates, plant.ninputs
+        Q = np.eye(n) if self.Q is None else self.Q
+        R = np.eye(m) if self.R is None else self.R
+        for name, weight, size in (("Q", Q, n), ("R", R, m)):
+            if weight.shape != (size, size):
+                raise ValueError(
+                    f"{name} must be {size} x {size} for this plant (n = {n} states, m = {m} "
+                    f"inputs); got shape {weight.shape}"
+                )
+        return Q, R
 
 
 def design_options(
@@ -120,6 +154,9 @@ def design_options(
     bound: Any = 1e4,
     solver_options: Any = None,
     memory_limit: Any = DEFAULT_MEMORY_LIMIT,
+    objective: Any = None,
+    Q: Any = None,
+    R: Any = None,
 ) -> tuple[SynthesisOptions, SolverOptions]:
     """Check the keywords of :func:`~dobc_control.dobc_design` and build its two option objects.
 
@@ -143,6 +180,7 @@ def design_options(
         compensate=_flag(compensate, "compensate"),
         **family_options,
         **_performance(performance, gamma),
+        **_objective(family, objective, Q, R),
     )
     solving = SolverOptions(
         solver=_solver_name(solver),
@@ -198,6 +236,55 @@ def _point(family: type, *, alpha: Any, scalars: Any) -> tuple[float, ...] | str
             raise ValueError(f"{family.point_name} must be {help_text} or 'search'; got {point!r}")
         return point
     return family.check_point(point)
+
+
+def _objective(family: type, objective: Any, Q: Any, R: Any) -> dict[str, Any]:
+    """``objective`` one of :data:`OBJECTIVES` (None: ``"cost"`` when Q or R is given, else
+    :data:`DEFAULT_OBJECTIVE`), and the weights Q (symmetric PSD) and R (symmetric PD)."""
+    weights = {"Q": _weight(Q, "Q", definite=False), "R": _weight(R, "R", definite=True)}
+    given = any(w is not None for w in weights.values())
+    if objective is None:
+        objective = "cost" if given else DEFAULT_OBJECTIVE
+    if objective not in OBJECTIVES:
+        raise ValueError(
+            f"objective must be one of {', '.join(map(repr, OBJECTIVES))}; got {objective!r}"
+        )
+    if objective == "cost" and not getattr(family, "supports_cost", False):
+        raise ValueError(
+            f"objective='cost': the LMI family {family.name!r} ({family.title}) has no "
+            "guaranteed-cost form"
+        )
+    if objective != "cost" and given:
+        raise ValueError(
+            "Q and R are the weights of the guaranteed cost: they need objective='cost' "
+            f"(got objective={objective!r})"
+        )
+    return {"objective": objective, **weights}
+
+
+def _weight(value: Any, name: str, *, definite: bool) -> NDArray | None:
+    """A cost weight as a finite, symmetric, square float matrix, PSD (Q) or PD (R)."""
+    if value is None:
+        return None
+    try:
+        weight = np.atleast_2d(np.array(value, dtype=float))
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"{name} must be a square numeric matrix; got {value!r}") from exc
+    if weight.ndim != 2 or weight.shape[0] != weight.shape[1] or not np.all(np.isfinite(weight)):
+        raise ValueError(f"{name} must be a finite square matrix; got shape {weight.shape}")
+    scale = max(1.0, float(np.abs(weight).max(initial=0.0)))
+    if np.abs(weight - weight.T).max(initial=0.0) > 1e-10 * scale:
+        raise ValueError(f"{name} must be symmetric")
+    smallest = float(np.linalg.eigvalsh(weight)[0]) if weight.size else 0.0
+    if definite and not smallest > 1e-12 * scale:
+        raise ValueError(
+            f"{name} must be positive definite; its smallest eigenvalue is {smallest:g}"
+        )
+    if not definite and smallest < -1e-12 * scale:
+        raise ValueError(
+            f"{name} must be positive semidefinite; its smallest eigenvalue is {smallest:g}"
+        )
+    return 0.5 * (weight + weight.T)
 
 
 def _search_box(box: Any) -> tuple[float, float]:

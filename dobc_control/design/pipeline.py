@@ -24,7 +24,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from .._validation import require_model
-from ..exceptions import ModelTypeError, SlowObserverWarning, warn_user
+from ..exceptions import InfeasibleLMIError, ModelTypeError, SlowObserverWarning, warn_user
 from ..lmi import FAMILIES
 from ..lmi.core.data import Theorem1Data, check_alpha
 from ..lmi.core.size import DEFAULT_MEMORY_LIMIT
@@ -34,6 +34,7 @@ from ..lmi.theorem1.check import CertificateReport, check_certificate
 from ..parallel import check_executor
 from ..performance import HinfPerformance
 from ..systems import ExosystemDisturbance, UncertainDelaySystem
+from .cost import search_cost_point, warn_if_slow_loop
 from .options import SolverOptions, SynthesisOptions, design_options
 from .result import ControllerObserver, _fmt
 from .search import auto_observer_decay, loop_abscissa, search_point
@@ -67,6 +68,9 @@ def dobc_design(
     performance: HinfPerformance | None = None,
     gamma: float | None = None,
     executor: Executor | None = None,
+    Q: ArrayLike | None = None,
+    R: ArrayLike | None = None,
+    objective: str | None = None,
     **kwargs: Any,
 ) -> ControllerObserver:
     """Design the DOBC: solve LMI (14) of Theorem 1 (or the delay-dependent (S11)), return the pair.
@@ -163,6 +167,20 @@ def dobc_design(
         ``client.get_executor()``). Each worker receives the LMI's data and builds its own
         problem. The result is the serial search's: the same alpha and level. The automatic
         observer decay's few solves stay serial. Ignored without a search.
+    Q, R : array_like, optional
+        lqr's weights (as for :func:`control.lqr`): the design then minimises a certified bound
+        on the cost J = integral of x'Qx + (Kx)'R(Kx) dt (G1) of the feedback part, for every
+        admissible F(t) and tau(t). Q symmetric positive semidefinite (n x n), R symmetric
+        positive definite (m x m); None: the identity, when the cost objective is used.
+    objective : {"feasibility", "cost"}, optional
+        ``"cost"``: the guaranteed-cost LMI ((G13) for Theorem 1, theory page "Guaranteed
+        cost"), minimising the standard objective, the expected bound E[J] <= E[V(0)] for
+        x0 ~ N(0, I) and e0 = 0 (G7), which at zero delay term and without uncertainty tends to
+        lqr's optimum trace(S). The scale s of (G5) is searched, ``alpha="search"`` moves
+        alpha to lower the bound, and the automatic observer decay stays on (J does not
+        price L). ``design.cost_bound(x0, e0)`` is the bound for one initial state.
+        ``"feasibility"``: the level t of the LMI (14) or (S11) alone. Default None:
+        ``"cost"`` when Q or R is given, else ``"feasibility"``.
     **kwargs
         In the raw-matrix form: ``tau_rate`` (required), ``Dunc``, ``E1``, ``E2`` (and any
         keyword of :class:`UncertainDelaySystem`).
@@ -179,6 +197,9 @@ def dobc_design(
     SlowObserverWarning
         When the returned observer's slowest mode (max Re eig(W + L B V)) is more than ten times
         slower than the nominal loop's (max Re eig(A + Ad + B K)).
+    SlowLoopWarning
+        When the nominal delay-free loop A + Ad + B K is more than ten times slower than lqr's
+        loop with the same Q and R (identities when not given).
 
     Raises
     ------
@@ -220,6 +241,9 @@ def dobc_design(
         bound=bound,
         solver_options=solver_options,
         memory_limit=memory_limit,
+        objective=objective,
+        Q=Q,
+        R=R,
     )
     return design_with(plant, exo, synthesis, solving, executor=executor)
 
@@ -251,19 +275,83 @@ def design_with(
                 "bordered by an H-infinity performance channel (it gives no border rows)"
             )
     _size_guard(family, synthesis, solving, performance)
-    solve = functools.partial(solve_family, family, solving)
     start = time.perf_counter()
-    point, solved, decay = _plain_stage(solve, family, synthesis, data, executor)
-    if performance is not None:
-        logs = {} if solved is None else solved.info
-        solved = _bordered_stage(family, point, performance, synthesis, solving, decay)
-        solved.info.update({k: logs[k] for k in ("search", "auto_decay") if k in logs})
-        solved.info["time"] = time.perf_counter() - start
-    report = solved.verified()
+    try:
+        if family.options.cost is not None:
+            family, point, solved, decay = _cost_stage(family, synthesis, solving, data, executor)
+        else:
+            solve = functools.partial(solve_family, family, solving)
+            point, solved, decay = _plain_stage(solve, family, synthesis, data, executor)
+        if performance is not None:
+            logs = {} if solved is None else solved.info
+            solved = _bordered_stage(family, point, performance, synthesis, solving, decay)
+            keys = ("search", "auto_decay", "cost_search")
+            solved.info.update({k: logs[k] for k in keys if k in logs})
+            solved.info["time"] = time.perf_counter() - start
+        report = solved.verified()
+    except InfeasibleLMIError as err:
+        raise _with_family_hint(err, family, plant) from None
     solved.info["loop_abscissa"] = loop_abscissa(data, report.K)
     design = _pair(plant, exo, family, synthesis, solved, report, point, decay, performance)
     _warn_if_slow_observer(design)
+    warn_if_slow_loop(data, design.K, *synthesis.weights(plant))
     return design
+
+
+def _with_family_hint(err: InfeasibleLMIError, family: Any, plant: UncertainDelaySystem) -> Any:
+    """`err`, with a hint at the registered families that certify the plant's finite delay
+    bound when a delay-independent family (tau_max = inf) could not certify it."""
+    if math.isfinite(family.options.tau_max) or not 0 < plant.tau_max < math.inf:
+        return err
+    names = []
+    for name, other in FAMILIES.items():
+        try:
+            covered = other.covered_delays(plant, False)[0]
+        except ValueError:
+            continue
+        if math.isfinite(covered):
+            names.append(f"method={name!r}")
+    if not names:
+        return err
+    hint = (
+        f"; the plant's delay is bounded (tau_max = {plant.tau_max:g}): {' or '.join(names)} "
+        "certifies delays up to that bound, often where a delay-independent LMI cannot"
+    )
+    return InfeasibleLMIError(
+        err.reason + hint,
+        status=err.status,
+        t=err.t,
+        alpha=err.alpha,
+        solves=err.solves,
+        point_name=err.point_name,
+    )
+
+
+def _solve_with(solving: SolverOptions, family: Any, point: tuple[float, ...], **kw: Any) -> Any:
+    """:func:`solve_family` with the solver options first (a picklable partial for workers)."""
+    return solve_family(family, solving, point, **kw)
+
+
+def _cost_stage(
+    family: Any,
+    synthesis: SynthesisOptions,
+    solving: SolverOptions,
+    data: Theorem1Data,
+    executor: Executor | None,
+) -> tuple[Any, tuple[float, ...], SolvedLMI, float]:
+    """The guaranteed-cost design: (family at its scale, point, solved, decay).
+
+    The point and the scale s of (G5) of smallest certified bound (:mod:`.cost`), then the
+    automatic observer decay on the cost LMI at that point and scale (J does not price L)."""
+    decay = synthesis.first_decay
+    solve_any = functools.partial(_solve_with, solving)
+    family, solved, log = search_cost_point(family, solve_any, synthesis, decay, executor)
+    report = solved.verified()
+    if synthesis.auto_decay:
+        solve = functools.partial(solve_family, family, solving)
+        solved, report, decay = auto_observer_decay(solve, data, solved, report, False)
+    solved.info["cost_search"] = {**log, "scale": family.options.cost.scale}
+    return family, solved.alpha, solved, decay
 
 
 def _size_guard(
@@ -384,6 +472,9 @@ def _pair(
         gamma=report.certified_gamma if bordered else None,
         performance=performance,
         hinf_report=report if bordered else None,
+        Q=None if family.options.cost is None else family.options.cost.Q,
+        R=None if family.options.cost is None else family.options.cost.R,
+        expected_cost=getattr(base, "expected_cost", None),
     )
 
 
@@ -415,7 +506,7 @@ def solve_family(
         check,
         solver=solving.solver,
         options=solving.settings,
-        lmi=f"LMI {family.lmi}",
+        lmi=f"LMI {getattr(family, 'cost_lmi', family.lmi)}",
         alpha=point,
         point_name=family.point_name or "point",
     )

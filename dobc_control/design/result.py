@@ -109,6 +109,12 @@ class ControllerObserver:
         The channel w -> z the design bounds (checked against the models).
     hinf_report : HinfReport or None
         The numpy check of LMI (H7) (or (H9)) at the certificate.
+    Q, R : ndarray or None
+        The weights of the guaranteed cost J (G1) the design bounds (``objective="cost"``);
+        None for a design without a cost.
+    expected_cost : float or None
+        The certified bound on E[J] for x0 ~ N(0, I) and e0 = 0 (G7), recomputed with numpy
+        from the certificate; see :meth:`cost_bound` for one initial state.
     """
 
     controller: PicklableStateSpace
@@ -136,6 +142,9 @@ class ControllerObserver:
     gamma: float | None = None
     performance: HinfPerformance | None = field(default=None, repr=False)
     hinf_report: HinfReport | None = field(default=None, repr=False)
+    Q: NDArray | None = field(default=None, repr=False)
+    R: NDArray | None = field(default=None, repr=False)
+    expected_cost: float | None = None
 
     def __iter__(self) -> Iterator[PicklableStateSpace]:
         return iter((self.controller, self.observer))
@@ -156,6 +165,34 @@ class ControllerObserver:
             stacklevel=2,
         )
         return self.max_eig
+
+    def cost_bound(self, x0: ArrayLike, e0: ArrayLike | None = None) -> float:
+        r"""The certified upper bound on J (G1) from x0 (held constant on [-tau0, 0], tau0 the
+        plant's tau_max) and the observer error e0 = xi0 - xi_hat0 (default 0).
+
+        J = integral of x'Qx + (Kx)'R(Kx) over [0, inf), for every admissible F(t) and tau(t);
+        the bound is V(0) (G2), (G3), recomputed here with numpy from the certificate by the
+        family's check (the solver's numbers are not read).
+
+        Raises
+        ------
+        ValueError
+            A design without a cost (``objective="feasibility"``, gains by hand), or x0 / e0
+            of the wrong length.
+        """
+        if self.Q is None or self.family is None or self.certificate is None:
+            raise ValueError(
+                "cost_bound needs a guaranteed-cost design: dobc_design(..., objective='cost') "
+                "or with Q=, R="
+            )
+        n, q = self.K.shape[1], self.L.shape[0]
+        x0 = as_matrix(np.reshape(np.asarray(x0, dtype=float), (-1, 1)), "x0", (n, 1))[:, 0]
+        if e0 is not None:
+            e0 = as_matrix(np.reshape(np.asarray(e0, dtype=float), (-1, 1)), "e0", (q, 1))[:, 0]
+        report = self.family.check(self.point, self.certificate)
+        if not report.feasible:
+            raise ValueError("the certificate no longer passes its numpy check")
+        return report.bound(x0, e0)
 
     @property
     def observer_error_matrix(self) -> NDArray:
@@ -264,7 +301,7 @@ class ControllerObserver:
                 )
             )
         if self.max_eig is not None:
-            lmi = self.family.lmi if self.family is not None else "(14)"
+            lmi = getattr(self.family, "cost_lmi", self.family.lmi) if self.family else "(14)"
             rows.append((f"max_eig (largest eigenvalue of {lmi}, numpy)", f"{self.max_eig:+.6g}"))
         if self.normalised_max_eig is not None and self.alpha is not None:
             rows.append(
@@ -304,6 +341,8 @@ class ControllerObserver:
         if self.gain_bound is not None:
             norm = np.linalg.norm(self.K, 2)
             rows.append(("gain_bound (held)", f"||K||_2 = {norm:.6g} <= {self.gain_bound:g}"))
+        if self.expected_cost is not None:
+            rows.append(("certified E[J], x0 ~ N(0, I) (G7)", f"{self.expected_cost:.6g}"))
         return rows
 
     @property

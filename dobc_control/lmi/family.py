@@ -22,6 +22,7 @@ from typing import TYPE_CHECKING, Any, ClassVar, Protocol, runtime_checkable
 from numpy.typing import NDArray
 
 if TYPE_CHECKING:
+    from .core.cost import CostWeights
     from .core.data import Theorem1Data
     from .core.size import SDPSize
     from .core.solve import CheckReport
@@ -45,13 +46,16 @@ class FamilyOptions:
 
     ``tau_max`` and ``tau_rate`` are the delays the certificate covers (from
     :meth:`LMIFamily.covered_delays`; ``tau_rate`` None: any rate); ``decay_rate`` beta of
-    V' + 2 beta V <= 0; ``gain_bound`` kappa with ||K||_2 <= kappa (None: no bound).
+    V' + 2 beta V <= 0; ``gain_bound`` kappa with ||K||_2 <= kappa (None: no bound);
+    ``cost`` the weights of the guaranteed cost (G1) when the design minimises its bound
+    (a family that supports it has ``supports_cost = True``; None: the feasibility LMI).
     """
 
     tau_max: float
     tau_rate: float | None
     decay_rate: float = 0.0
     gain_bound: float | None = None
+    cost: CostWeights | None = None
 
 
 @dataclass(frozen=True)

@@ -1,0 +1,107 @@
+r"""The guaranteed cost of a design: lqr's weights, and the blocks every family's cost LMI shares.
+
+The theory page's section "Guaranteed cost" derives it. With lqr's weights Q, R the cost of the
+feedback part is :math:`J = \int_0^\infty x^TQx + (Kx)^TR(Kx)\,dt` (G1); a functional V of the
+loop with :math:`\dot V + x^T(Q + K^TRK)x \le 0` bounds it, J <= V(0) (G2). In the congruent
+variables :math:`X(Q + K^TRK)X = XQX + Y^TRY`, so the cost borders a family's LMI by the columns
+:math:`\sqrt s\,[XC_q^T,\ Y^TC_r^T]` on the rows of x against -I (G5), with Q = Cq'Cq,
+R = Cr'Cr and s > 0 the cost's scale against the functional (the bound is V(0)/s).
+
+The blocks here are written once for both transcriptions (PICOS expressions for the model,
+numpy arrays for the check, multiplied with :func:`~.blocks.matmul`); this module never imports
+PICOS.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, replace
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from .blocks import matmul
+
+__all__ = ["CostWeights", "cost_columns", "gain_bound_blocks", "psd_factor"]
+
+
+def psd_factor(weight: NDArray, name: str) -> NDArray:
+    """C with C'C = `weight`, one row per nonzero eigenvalue; `weight` must be symmetric PSD."""
+    w, U = np.linalg.eigh(0.5 * (weight + weight.T))
+    if w.size and w[0] < -1e-12 * max(1.0, abs(w[-1])):
+        raise ValueError(
+            f"{name} must be positive semidefinite; its smallest eigenvalue is {w[0]:g}"
+        )
+    keep = w > 1e-14 * max(1.0, w[-1] if w.size else 1.0)
+    return (U[:, keep] * np.sqrt(w[keep])).T
+
+
+@dataclass(frozen=True)
+class CostWeights:
+    r"""The weights of the guaranteed cost (G1) and how the bound is posed.
+
+    Attributes
+    ----------
+    Q : ndarray, shape (n, n)
+        State weight, symmetric positive semidefinite (``Q`` of :func:`control.lqr`).
+    R : ndarray, shape (m, m)
+        Weight of the feedback part u = K x, symmetric positive definite (``R`` of lqr).
+    tau0 : float
+        The bound on the delay at t = 0 in V(0) (G3): the history term is tau0 x0' P1 x0.
+    scale : float
+        s > 0 of (G5): the functional is V / s against the cost (searched by the design).
+    """
+
+    Q: NDArray
+    R: NDArray
+    tau0: float
+    scale: float = 1.0
+    Cq: NDArray = field(init=False, repr=False, compare=False)
+    Cr: NDArray = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "Cq", psd_factor(self.Q, "Q"))
+        object.__setattr__(self, "Cr", psd_factor(self.R, "R"))
+        if not (math.isfinite(self.tau0) and self.tau0 >= 0):
+            raise ValueError(f"tau0 must be a finite delay >= 0; got {self.tau0!r}")
+        if not (math.isfinite(self.scale) and self.scale > 0):
+            raise ValueError(f"the cost scale s must be positive; got {self.scale!r}")
+
+    def at_scale(self, scale: float) -> CostWeights:
+        """The same weights at another scale s."""
+        return replace(self, scale=float(scale))
+
+    @property
+    def columns(self) -> int:
+        """The number of cost rows of (G5): rank Q + rank R."""
+        return self.Cq.shape[0] + self.Cr.shape[0]
+
+
+def cost_columns(weights: CostWeights, X: Any, Y: Any) -> Any:
+    r"""The nonzero block :math:`G_x = \sqrt s\,[XC_q^T,\ Y^TC_r^T]` of (G5), (G11), (G13) (n rows),
+    whose Gram matrix :math:`s(XQX + Y^TRY)` is the stage cost in the congruent variables."""
+    root = math.sqrt(weights.scale)
+    parts = [matmul(X, weights.Cq.T), matmul(Y.T, weights.Cr.T)]
+    parts = [p for p, c in zip(parts, (weights.Cq, weights.Cr), strict=True) if c.shape[0]]
+    if len(parts) == 1:
+        return root * parts[0]
+    if isinstance(parts[0], np.ndarray):
+        return root * np.hstack(parts)
+    import picos
+
+    return root * picos.block([parts])
+
+
+def gain_bound_blocks(X: Any, Y: Any, c: Any, kappa: float) -> tuple[Any, Any]:
+    r"""(G9): :math:`X - cI` and :math:`[[\kappa cI_m, Y], [Y^T, \kappa cI_n]]`, both required
+    positive semidefinite, give :math:`\|K\|_2 \le \|Y\|_2\|X^{-1}\|_2 \le \kappa` for a free
+    c > 0; c = 1 would be (S13), whose X >= I contradicts the cost (P > S of lqr)."""
+    m, n = Y.shape
+    if isinstance(X, np.ndarray):
+        eye_n, eye_m = np.eye(n), np.eye(m)
+        return X - c * eye_n, np.block([[kappa * c * eye_m, Y], [Y.T, kappa * c * eye_n]])
+    import picos
+
+    eye_n, eye_m = picos.I(n), picos.I(m)
+    return X - c * eye_n, picos.block([[kappa * c * eye_m, Y], [Y.T, kappa * c * eye_n]])
