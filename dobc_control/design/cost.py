@@ -141,7 +141,7 @@ def search_cost_point(
     if point == "search":
         point = tuple(10.0 ** min(max(0.0, lo), hi) for _ in range(family.point_size))
     try:
-        solved, scale, log["scale"] = search_scale(functools.partial(solve_at, point))
+        solved, scale, log["scale_search"] = search_scale(functools.partial(solve_at, point))
     except InfeasibleLMIError:
         if synthesis.point != "search":
             raise
@@ -150,7 +150,7 @@ def search_cost_point(
             functools.partial(solve_family, plain), synthesis.search_box, decay, plain, executor
         )
         point = found.alpha
-        solved, scale, log["scale"] = search_scale(functools.partial(solve_at, point))
+        solved, scale, log["scale_search"] = search_scale(functools.partial(solve_at, point))
     if synthesis.point == "search" and family.point_size:
         search = compass_search(
             functools.partial(_solve_log_point, solve_at, scale),

@@ -132,5 +132,6 @@ class Theorem1:
         n, _, q, p, r = self.data.sizes
         size = 3 * n + q + (2 * r + p if self.data.has_uncertainty else 0)
         if self.options.cost is not None:
-            size += n + self.options.cost.columns  # the row of X P1 X and the cost rows (G13)
+            # (G13): the row of X P1 X in place of the row of int xdot, and the cost rows
+            size += self.options.cost.columns
         return BorderRows(size=size, x=slice(0, n), e=slice(n, n + q))

@@ -57,7 +57,7 @@ def cost_size(
 ) -> SDPSize:
     """The size of the problem :func:`build_cost_problem` would build."""
     n, m, q, p, r = data.sizes
-    order = 4 * n + q + (2 * r + p if data.has_uncertainty else 0) + weights.columns
+    order = 3 * n + q + (2 * r + p if data.has_uncertainty else 0) + weights.columns
     psd = [order, n, n, q, 2 * n, 2 * n] + ([q] if observer_decay else [])
     psd += [n, m + n] if gain_bound else []
     shapes = [(n, n, True), (n, n, True), (q, q, True), (q, n, False), (m, n, False)]
