@@ -345,7 +345,16 @@ def _cost_stage(
     automatic observer decay on the cost LMI at that point and scale (J does not price L)."""
     decay = synthesis.first_decay
     solve_any = functools.partial(_solve_with, solving)
-    family, solved, log = search_cost_point(family, solve_any, synthesis, decay, executor)
+    try:
+        family, solved, log = search_cost_point(family, solve_any, synthesis, decay, executor)
+    except InfeasibleLMIError:
+        # Is the feasibility LMI itself infeasible? Its level t says so robustly (t >= 0), where
+        # the cost LMI can only report a solver status; then its refusal is the answer.
+        plain = type(family)(family.data, replace(family.options, cost=None))
+        point = synthesis.point if synthesis.point != "search" else plain.default_point
+        if not isinstance(point, str):
+            solve_family(plain, solving, point, observer_decay=decay).verified()
+        raise
     report = solved.verified()
     if synthesis.auto_decay:
         solve = functools.partial(solve_family, family, solving)
