@@ -71,6 +71,7 @@ LIMITS = "tests/test_lmi_limits.py"
 ORIG = "tests/test_original_coordinates.py"
 DDE = "tests/test_dde_exact.py"
 RULES = "tests/test_rule_invariants.py"
+COST = "tests/test_cost_design.py"
 
 MUTANTS: list[Mutant] = [
     # -- (S11): the three that certified unstable loops
@@ -196,6 +197,52 @@ MUTANTS: list[Mutant] = [
         "observer_decay='auto' without its back-off",
         [("chosen = AUTO_DECAY_BACKOFF * top", "chosen = top", 1)],
         [RULES + "::test_auto_observer_decay_backs_off_from_the_feasible_limit"],
+    ),
+    # -- the guaranteed cost (G5), (G9), (G13)
+    _m(
+        "cost-columns-drop-R",
+        "(G5): the cost rows lose Y' Cr' (the feedback part is not priced)",
+        [
+            (
+                "parts = [matmul(X, weights.Cq.T), matmul(Y.T, weights.Cr.T)]",
+                "parts = [matmul(X, weights.Cq.T), 0 * matmul(Y.T, weights.Cr.T)]",
+                1,
+            )
+        ],
+        [COST + "::test_anchor1_the_bound_is_lqr_at_zero_delay_term"],
+    ),
+    _m(
+        "cost-scale-not-sqrt",
+        "(G5): the columns scaled by s instead of sqrt(s)",
+        [("root = math.sqrt(weights.scale)", "root = weights.scale", 1)],
+        [COST + "::test_g13_optimum_matches_the_cvxpy_reference"],
+    ),
+    _m(
+        "cost-bound-drops-history",
+        "(G3): the bound loses tau0 x0' P1 x0",
+        [("return P / s, weights.tau0 * P1 / s, P2 / s", "return P / s, 0 * P1 / s, P2 / s", 1)],
+        [COST + "::test_g13_optimum_matches_the_cvxpy_reference"],
+    ),
+    _m(
+        "cost-delayed-U-rate",
+        "(G13) (3,3): -(1 - tau_D) U becomes -(1 + tau_D) U (both copies)",
+        [
+            ("-(1 - data.tau_rate) * float(np.exp(", "-(1 + data.tau_rate) * float(np.exp(", 1),
+            ("(2, 2): -(1 - data.tau_rate) * np.exp(", "(2, 2): -(1 + data.tau_rate) * np.exp(", 1),
+        ],
+        [COST + "::test_g13_optimum_matches_the_cvxpy_reference"],
+    ),
+    _m(
+        "cost-check-Ad-X",
+        "(G13) numpy check (1,3): Ad U becomes Ad X",
+        [("(0, 2): Ad @ U,", "(0, 2): Ad @ X,", 1)],
+        [COST + "::test_g13_optimum_matches_the_cvxpy_reference"],
+    ),
+    _m(
+        "g9-floor-sign",
+        "(G9): X >= c I becomes X >= -c I (both copies)",
+        [("return X - c * eye_n, ", "return X + c * eye_n, ", 2)],
+        [COST + "::test_gain_bound_holds_with_the_cost_by_g9"],
     ),
 ]
 

@@ -16,7 +16,10 @@ import numpy as np
 import pytest
 
 import dobc_control as dc
+from dobc_control.design.options import SolverOptions
+from dobc_control.design.pipeline import solve_family
 from dobc_control.examples import fighter
+from dobc_control.lmi import FamilyOptions, Theorem1
 from dobc_control.lmi.core.cost import CostWeights
 from dobc_control.lmi.core.data import Theorem1Data
 from dobc_control.lmi.theorem1.cost_check import check_cost_certificate
@@ -240,3 +243,31 @@ def test_the_cost_check_runs_without_picos(fighter_cost, monkeypatch):
     # E[x0'M x0] = trace M for x0 ~ N(0, I): the unit vectors' bounds sum to E[J]'s bound
     total = sum(report.bound(x0) for x0 in np.eye(3))
     assert total == pytest.approx(design.expected_cost, rel=1e-9)
+
+
+@pytest.mark.parametrize("gain_bound", [None, 80.0])
+def test_g13_optimum_matches_the_cvxpy_reference(gain_bound):
+    """The package's (G13) at fixed alpha, scale and observer decay reaches the optimum of the
+    independent CVXPY model written from the theory page (tests/cost_reference.py)."""
+    ref = pytest.importorskip("cost_reference")
+    plant, exo = fighter.plant(), fighter.exosystem()
+    data = Theorem1Data.from_models(plant, exo)
+    weights = CostWeights(np.eye(3), np.eye(2), tau0=plant.tau_max, scale=5e-3)
+    family = Theorem1(data, FamilyOptions(math.inf, plant.tau_rate, gain_bound=gain_bound,
+                                          cost=weights))  # fmt: skip
+    solved = solve_family(family, SolverOptions(), (1.0,) * 4, observer_decay=0.5)
+    report = solved.verified()
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", UserWarning)
+        expected = ref.solve_theorem1_cost_exact(
+            ref.LoopData.from_models(plant, exo),
+            (1,) * 4,
+            np.eye(3),
+            np.eye(2),
+            tau0=plant.tau_max,
+            scale=5e-3,
+            observer_decay=0.5,
+            gain_bound=gain_bound,
+        )
+    assert report.expected_cost == pytest.approx(expected["objective"], rel=2e-3)
+    assert report.gain_norm == pytest.approx(np.linalg.norm(expected["K"], 2), rel=2e-2)
