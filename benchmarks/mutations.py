@@ -244,6 +244,18 @@ MUTANTS: list[Mutant] = [
         [("return X - c * eye_n, ", "return X + c * eye_n, ", 2)],
         [COST + "::test_gain_bound_holds_with_the_cost_by_g9"],
     ),
+    _m(
+        "dd-cost-half-columns",
+        "(G11) PICOS model: the cost rows at half their size (the numpy check keeps them)",
+        [("G = picos.block([[Gx], [", "G = picos.block([[0.5 * Gx], [", 1)],
+        [COST + "::test_s11_cost_anchor1_is_lqr_at_zero_delay_term"],
+    ),
+    _m(
+        "dd-cost-bound-drops-R",
+        "(G10): the bound loses the c_h R term",
+        [("T = c_h * np.asarray(certificate[", "T = 0 * np.asarray(certificate[", 1)],
+        [COST + "::test_s11_cost_anchor1_is_lqr_at_zero_delay_term"],
+    ),
 ]
 
 

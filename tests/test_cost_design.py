@@ -271,3 +271,30 @@ def test_g13_optimum_matches_the_cvxpy_reference(gain_bound):
         )
     assert report.expected_cost == pytest.approx(expected["objective"], rel=2e-3)
     assert report.gain_norm == pytest.approx(np.linalg.norm(expected["K"], 2), rel=2e-2)
+
+
+def test_s11_cost_anchor1_is_lqr_at_zero_delay_term():
+    """(G11), (G12): within 2% of lqr as rho grows ((S10)'s row costs (AX+BY)(2 rho X)^-1(.)')."""
+    plant, exo = delay_free_fighter(), fighter.exosystem()
+    design = dc.dobc_design(
+        plant, exo, method="delay-dependent", objective="cost", scalars=(1.0, 1000.0)
+    )
+    K_lqr, S, _ = ct.lqr(plant.A, plant.B, np.eye(3), np.eye(2))
+    for x0 in np.eye(3):
+        assert x0 @ S @ x0 * (1 - 1e-6) <= design.cost_bound(x0) <= 1.02 * (x0 @ S @ x0)
+    assert np.linalg.norm(design.K + K_lqr) <= 0.05 * np.linalg.norm(K_lqr)
+
+
+def test_s11_cost_anchor2_on_the_fighter():
+    """The order of the numbers for the delay-dependent cost design, over delays up to h."""
+    plant, exo = fighter.plant(), fighter.exosystem()
+    design = dc.dobc_design(
+        plant, exo, method="delay-dependent", objective="cost", scalars=(1.0, 10.0)
+    )
+    _, S0, _ = ct.lqr(plant.A + plant.Ad, plant.B, np.eye(3), np.eye(2))
+    x0 = np.ones(3) / math.sqrt(3)
+    bound = design.cost_bound(x0)
+    assert x0 @ S0 @ x0 <= measured_cost(plant.replace(tau=0.0, F=None), exo, design, x0) <= bound
+    tau = SmoothRandomDelay(plant.tau_max, plant.tau_rate, 5)
+    drawn = plant.replace(tau=tau, F=SmoothRandomUncertainty((3, 3), 5))
+    assert measured_cost(drawn, exo, design, x0) <= bound

@@ -59,6 +59,12 @@ def at_scale(family: Any, scale: float) -> Any:
     return type(family)(family.data, replace(family.options, cost=cost))
 
 
+def at_sigma(family: Any, sigma: float) -> Any:
+    """The same family with the sigma of (G6) in its cost."""
+    cost = family.options.cost.at_sigma(sigma)
+    return type(family)(family.data, replace(family.options, cost=cost))
+
+
 def certified_cost(solved: SolvedLMI[Any]) -> float:
     """The certified E[J] of a solve (recomputed by its numpy check), or inf without one."""
     if solved.certificate is None or not solved.level < 0:
@@ -135,13 +141,26 @@ def search_cost_point(
     def solve_at(point: tuple[float, ...], scale: float) -> SolvedLMI[Any]:
         return solve_family(at_scale(family, scale), point, observer_decay=decay)
 
+    def scale_then_sigma(point: tuple[float, ...], start: float = 1.0) -> tuple[Any, float]:
+        """The scale at `point`, then (for a family whose cost uses (G6)) its sigma."""
+        nonlocal family
+        solved, scale, log["scale_search"] = search_scale(functools.partial(solve_at, point), start)
+        if getattr(family, "cost_sigma", False):
+            scaled = at_scale(family, scale)
+            solved, sigma, log["sigma_search"] = search_scale(
+                lambda sg: solve_family(at_sigma(scaled, sg), point, observer_decay=decay),
+                family.options.cost.sigma,
+            )
+            family = at_sigma(family, sigma)
+        return solved, scale
+
     lo, hi = (math.log10(b) for b in synthesis.search_box)
     point = synthesis.point
     log: dict[str, Any] = {}
     if point == "search":
         point = tuple(10.0 ** min(max(0.0, lo), hi) for _ in range(family.point_size))
     try:
-        solved, scale, log["scale_search"] = search_scale(functools.partial(solve_at, point))
+        solved, scale = scale_then_sigma(point)
     except InfeasibleLMIError:
         if synthesis.point != "search":
             raise
@@ -150,7 +169,7 @@ def search_cost_point(
             functools.partial(solve_family, plain), synthesis.search_box, decay, plain, executor
         )
         point = found.alpha
-        solved, scale, log["scale_search"] = search_scale(functools.partial(solve_at, point))
+        solved, scale = scale_then_sigma(point)
     if synthesis.point == "search" and family.point_size:
         search = compass_search(
             functools.partial(_solve_log_point, solve_at, scale),
@@ -166,9 +185,7 @@ def search_cost_point(
             "solves": len(search.evaluations),
             "rounds": search.rounds,
         }
-        solved, scale, log["rescale"] = search_scale(
-            functools.partial(solve_at, search.result.alpha), start=scale
-        )
+        solved, scale = scale_then_sigma(search.result.alpha, start=scale)
     return at_scale(family, scale), solved, log
 
 

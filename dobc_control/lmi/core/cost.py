@@ -23,7 +23,14 @@ from numpy.typing import NDArray
 
 from .blocks import matmul
 
-__all__ = ["CostWeights", "cost_columns", "gain_bound_blocks", "psd_factor"]
+__all__ = [
+    "CostWeights",
+    "cost_columns",
+    "gain_bound_blocks",
+    "history_bound_block",
+    "history_weights",
+    "psd_factor",
+]
 
 
 def psd_factor(weight: NDArray, name: str) -> NDArray:
@@ -51,12 +58,16 @@ class CostWeights:
         The bound on the delay at t = 0 in V(0) (G3): the history term is tau0 x0' P1 x0.
     scale : float
         s > 0 of (G5): the functional is V / s against the cost (searched by the design).
+    sigma : float
+        sigma > 0 of the linear bound (G6) on the history term, for the families that use it
+        ((S11), (G12)); searched by the design as s is.
     """
 
     Q: NDArray
     R: NDArray
     tau0: float
     scale: float = 1.0
+    sigma: float = 1.0
     Cq: NDArray = field(init=False, repr=False, compare=False)
     Cr: NDArray = field(init=False, repr=False, compare=False)
 
@@ -71,6 +82,10 @@ class CostWeights:
     def at_scale(self, scale: float) -> CostWeights:
         """The same weights at another scale s."""
         return replace(self, scale=float(scale))
+
+    def at_sigma(self, sigma: float) -> CostWeights:
+        """The same weights with another sigma of (G6)."""
+        return replace(self, sigma=float(sigma))
 
     @property
     def columns(self) -> int:
@@ -105,3 +120,20 @@ def gain_bound_blocks(X: Any, Y: Any, c: Any, kappa: float) -> tuple[Any, Any]:
 
     eye_n, eye_m = picos.I(n), picos.I(m)
     return X - c * eye_n, picos.block([[kappa * c * eye_m, Y], [Y.T, kappa * c * eye_n]])
+
+
+def history_weights(h: float, beta: float, tau0: float) -> tuple[float, float]:
+    r"""(G10): :math:`c_\tau = \int_{-\tau_0}^0 e^{2\beta s}ds` and :math:`c_h`, the same over
+    [-h, 0]: the weights of Q and R in V(0) of (S3) for a constant history (tau0, h at beta = 0)."""
+    if beta == 0:
+        return tau0, h
+    return (1 - math.exp(-2 * beta * tau0)) / (2 * beta), (1 - math.exp(-2 * beta * h)) / (2 * beta)
+
+
+def history_bound_block(M1: Any, X: Any, T: Any, sigma: float) -> Any:
+    r"""(G6): :math:`[[M_1, \sigma I], [\sigma I, 2\sigma X - T]]`, positive semidefinite only if
+    :math:`M_1 \succeq \sigma^2(2\sigma X - T)^{-1} \succeq X^{-1}TX^{-1}` (PICOS expressions)."""
+    import picos
+
+    eye = picos.I(X.shape[0])
+    return picos.block([[M1, sigma * eye], [sigma * eye, 2 * sigma * X - T]])

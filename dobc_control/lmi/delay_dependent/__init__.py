@@ -16,6 +16,8 @@ from ..core.data import Theorem1Data
 from ..core.size import SDPSize
 from ..family import BorderRows, FamilyOptions
 from .check import DelayDependentReport, check_delay_dependent_certificate, delay_dependent_matrix
+from .cost_check import check_dd_cost_certificate, dd_cost_matrix
+from .cost_model import build_dd_cost_problem, dd_cost_size
 from .model import (
     DD_UNKNOWNS,
     DelayDependentProblem,
@@ -37,7 +39,8 @@ __all__ = [
 
 class DelayDependent:
     """LMI (S11): every delay 0 <= tau(t) <= h with tau' <= mu (or any rate); the point is the
-    scalars (epsilon, rho) of (S8), (S10)."""
+    scalars (epsilon, rho) of (S8), (S10). With a ``cost`` in its options it is the
+    guaranteed-cost form (G11), (G12) of the theory page (the gain bound then by (G9))."""
 
     name: ClassVar[str] = "delay-dependent"
     lmi: ClassVar[str] = "(S11)"
@@ -48,6 +51,9 @@ class DelayDependent:
     point_size: ClassVar[int] = 2
     default_point: ClassVar[str] = "search"
     options: ClassVar[frozenset[str]] = frozenset({"decay_rate", "gain_bound", "unknown_rate"})
+    supports_cost: ClassVar[bool] = True
+    #: The cost form bounds its history term by (G6): the design searches its sigma.
+    cost_sigma: ClassVar[bool] = True
 
     def __init__(self, data: Theorem1Data, options: FamilyOptions) -> None:
         self.data = data
@@ -75,6 +81,11 @@ class DelayDependent:
             raise ValueError(f"scalars must be (epsilon, rho) > 0 or 'search'; got {point!r}")
         return values
 
+    @property
+    def cost_lmi(self) -> str:
+        """How messages name the LMI solved: (G11) with a cost, else (S11)."""
+        return "(G11)" if self.options.cost is not None else self.lmi
+
     def describe(self) -> str:
         rate = self.options.tau_rate
         rate_text = "any rate" if rate is None else f"tau' <= {rate:g}"
@@ -85,6 +96,14 @@ class DelayDependent:
         return {"tau_max": o.tau_max, "tau_rate": o.tau_rate, "decay_rate": o.decay_rate}
 
     def size(self, *, observer_decay: bool) -> SDPSize:
+        if self.options.cost is not None:
+            return dd_cost_size(
+                self.data,
+                self.options.cost,
+                known_rate=self.options.tau_rate is not None,
+                gain_bound=self.options.gain_bound is not None,
+                observer_decay=observer_decay,
+            )
         return delay_dependent_size(
             self.data,
             known_rate=self.options.tau_rate is not None,
@@ -96,6 +115,16 @@ class DelayDependent:
         self, point: tuple[float, ...], *, bound: float, observer_decay: float, normalised: bool
     ) -> DelayDependentProblem:
         del normalised  # (S11)'s constant blocks are -I already
+        if self.options.cost is not None:
+            return build_dd_cost_problem(
+                self.data,
+                point,  # type: ignore[arg-type]
+                self.options.cost,
+                bound=bound,
+                observer_decay=observer_decay,
+                gain_bound=self.options.gain_bound,
+                **self._delay(),
+            )
         return build_delay_dependent_problem(
             self.data,
             point,  # type: ignore[arg-type]
@@ -105,9 +134,16 @@ class DelayDependent:
             **self._delay(),
         )
 
-    def check(
-        self, point: tuple[float, ...], certificate: Mapping[str, NDArray]
-    ) -> DelayDependentReport:
+    def check(self, point: tuple[float, ...], certificate: Mapping[str, NDArray]) -> Any:
+        if self.options.cost is not None:
+            return check_dd_cost_certificate(
+                self.data,
+                point,  # type: ignore[arg-type]
+                certificate,
+                self.options.cost,
+                gain_bound=self.options.gain_bound,
+                **self._delay(),
+            )
         return check_delay_dependent_certificate(
             self.data,
             point,
@@ -117,6 +153,9 @@ class DelayDependent:
         )
 
     def matrix(self, point: tuple[float, ...], certificate: Mapping[str, NDArray]) -> NDArray:
+        if self.options.cost is not None:
+            cost = self.options.cost
+            return dd_cost_matrix(self.data, point, certificate, cost, **self._delay())  # type: ignore[arg-type]
         return delay_dependent_matrix(self.data, point, certificate, **self._delay())[0]  # type: ignore[arg-type]
 
     def border_rows(self) -> BorderRows:
@@ -124,4 +163,6 @@ class DelayDependent:
         extra = (p, r) if self.data.has_uncertainty else (0, 0)
         xdot = 3 * n + q + extra[0]
         size = 4 * n + q + sum(extra)
+        if self.options.cost is not None:
+            size += self.options.cost.columns  # the cost rows (G11), last
         return BorderRows(size, x=slice(0, n), e=slice(n, n + q), xdot=slice(xdot, xdot + n))
