@@ -254,7 +254,7 @@ MUTANTS: list[Mutant] = [
         "dd-cost-bound-drops-R",
         "(G10): the bound loses the c_h R term",
         [("T = c_h * np.asarray(certificate[", "T = 0 * np.asarray(certificate[", 1)],
-        [COST + "::test_s11_cost_anchor1_is_lqr_at_zero_delay_term"],
+        [COST + "::test_s11_cost_anchor2_on_the_fighter"],
     ),
 ]
 

@@ -270,6 +270,10 @@ def test_g13_optimum_matches_the_cvxpy_reference(gain_bound):
             gain_bound=gain_bound,
         )
     assert report.expected_cost == pytest.approx(expected["objective"], rel=2e-3)
+    # (G3) as the reference transcribes it, from X and P1_bar = X U^-1 X
+    cert = {**solved.certificate, "scale": weights.scale}
+    x0 = np.array([1.0, -1.0, 0.5])
+    assert report.bound(x0) == pytest.approx(ref.cost_bound(cert, x0, tau0=1.0), rel=1e-9)
     assert report.gain_norm == pytest.approx(np.linalg.norm(expected["K"], 2), rel=2e-2)
 
 
@@ -294,6 +298,11 @@ def test_s11_cost_anchor2_on_the_fighter():
     _, S0, _ = ct.lqr(plant.A + plant.Ad, plant.B, np.eye(3), np.eye(2))
     x0 = np.ones(3) / math.sqrt(3)
     bound = design.cost_bound(x0)
+    # (G10) as the reference model transcribes it, from the certificate's X, Q_bar, R_bar
+    ref = pytest.importorskip("cost_reference")
+    scale = design.family.options.cost.scale
+    cert = {**design.certificate, "h": plant.tau_max, "beta": 0.0, "scale": scale}
+    assert bound == pytest.approx(ref.cost_bound(cert, x0, tau0=plant.tau_max), rel=1e-9)
     assert x0 @ S0 @ x0 <= measured_cost(plant.replace(tau=0.0, F=None), exo, design, x0) <= bound
     tau = SmoothRandomDelay(plant.tau_max, plant.tau_rate, 5)
     drawn = plant.replace(tau=tau, F=SmoothRandomUncertainty((3, 3), 5))
