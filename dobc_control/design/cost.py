@@ -172,7 +172,7 @@ def search_cost_point(
         solved, scale = scale_then_sigma(point)
     if synthesis.point == "search" and family.point_size:
         search = compass_search(
-            functools.partial(_solve_log_point, solve_at, scale),
+            functools.partial(_solve_log_point, solve_family, at_scale(family, scale), decay),
             certified_cost,
             tuple(math.log10(a) for a in point),
             (lo, hi),
@@ -190,9 +190,13 @@ def search_cost_point(
 
 
 def _solve_log_point(
-    solve_at: Callable[..., SolvedLMI[Any]], scale: float, point: tuple[float, ...]
+    solve_family: Callable[..., SolvedLMI[Any]],
+    family: Any,
+    decay: float,
+    point: tuple[float, ...],
 ) -> SolvedLMI[Any]:
-    return solve_at(tuple(10.0**c for c in point), scale)
+    """The solve at the point 10**point (picklable parts: an executor's worker runs it)."""
+    return solve_family(family, tuple(10.0**c for c in point), observer_decay=decay)
 
 
 def lqr_abscissa(data: Theorem1Data, Q: NDArray, R: NDArray) -> float | None:
