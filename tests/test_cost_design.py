@@ -307,3 +307,45 @@ def test_s11_cost_anchor2_on_the_fighter():
     tau = SmoothRandomDelay(plant.tau_max, plant.tau_rate, 5)
     drawn = plant.replace(tau=tau, F=SmoothRandomUncertainty((3, 3), 5))
     assert measured_cost(drawn, exo, design, x0) <= bound
+
+
+def slow_process() -> dc.UncertainDelaySystem:
+    """A stable, slow, weakly actuated process (time constants 10 and 20 s, a 5 s delay)."""
+    return dc.UncertainDelaySystem(
+        [[-0.05, 0.02], [0.0, -0.1]],
+        [[0.0], [0.05]],
+        Ad=[[-0.01, 0.0], [0.0, -0.02]],
+        Dunc=[[0.01], [0.0]],
+        E1=[[0.05, 0.0]],
+        E2=[[0.0, 0.05]],
+        tau_max=5.0,
+        tau_rate=0.1,
+    )
+
+
+@pytest.mark.parametrize("plant", [dc_motor(), slow_process()], ids=["dc-motor", "process"])
+def test_the_cost_design_regulates(plant):
+    """Issue 18's "defaults that regulate", for objective='cost': as fast as half lqr's loop,
+    gains within 10 times lqr's, and x and d - d_hat below 1e-2 of their start within 20 time
+    constants of lqr's loop (in simulation, with the plant's delay and a constant load)."""
+    K_lqr, _, _ = ct.lqr(plant.A + plant.Ad, plant.B, np.eye(2), np.eye(1))
+    reference = np.max(np.linalg.eigvals(plant.A + plant.Ad - plant.B @ K_lqr).real)
+    design = dc.dobc_design(plant, CONSTANT_LOAD, objective="cost")
+    loop = np.max(np.linalg.eigvals(plant.A + plant.Ad + plant.B @ design.K).real)
+    assert loop <= reference / 2
+    assert np.linalg.norm(design.K) <= 10 * np.linalg.norm(K_lqr)
+    T = 20 / -reference
+    response = dc.simulate(
+        plant.replace(tau=plant.tau_max),
+        CONSTANT_LOAD,
+        design,
+        T,
+        x0=[1.0, 0.0],
+        xi0=[1.0],
+        xi_hat0=[0.0],
+        t_eval=np.linspace(0, T, 201),
+    )
+    x = response.states[:2]
+    error = response.signal("d") - response.signal("d_hat")
+    assert np.linalg.norm(x[:, -1]) <= 1e-2 * np.linalg.norm(x[:, 0])
+    assert np.abs(error[..., -1]).max() <= 1e-2 * np.abs(error[..., 0]).max()
