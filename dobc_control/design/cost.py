@@ -74,14 +74,15 @@ def certified_cost(solved: SolvedLMI[Any]) -> float:
 
 
 def search_scale(
-    solve_at: Callable[[float], SolvedLMI[Any]], start: float = 1.0
+    solve_at: Callable[[float], SolvedLMI[Any]], start: float = 1.0, name: str = "scale s"
 ) -> tuple[SolvedLMI[Any], float, dict[str, Any]]:
     """The scale s of (G5) with the smallest certified bound: (solved, s, log).
 
     Decades from `start`: downwards until a scale is certified (a small s always is when the
     feasibility LMI is, the bound then growing like 1/s) and on while the bound falls, or
     upwards while it falls; then a golden-section search in log10(s) over the two decades
-    around the best. Uncertified scales count as +inf. Raises InfeasibleLMIError (the last
+    around the best. Uncertified scales count as +inf. The same search serves the sigma of (G6)
+    (`name` says which in a refusal). Raises InfeasibleLMIError (the last
     solve's refusal) when no scale is certified.
     """
     cache: dict[float, SolvedLMI[Any]] = {}
@@ -103,7 +104,7 @@ def search_scale(
         k += step
     if not math.isfinite(value(k)):
         raise cache[k].refusal(
-            f"{cache[k].lmi} is infeasible at every scale s of the cost tried, 1e{low} to "
+            f"{cache[k].lmi} is infeasible at every {name} of the cost tried, 1e{low} to "
             f"1e{round(math.log10(start))} ({len(cache)} solves)"
         )
     a, b = k - 1.0, k + 1.0
@@ -150,6 +151,7 @@ def search_cost_point(
             solved, sigma, log["sigma_search"] = search_scale(
                 lambda sg: solve_family(at_sigma(scaled, sg), point, observer_decay=decay),
                 family.options.cost.sigma,
+                "sigma of (G6)",
             )
             family = at_sigma(family, sigma)
         return solved, scale

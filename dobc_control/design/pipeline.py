@@ -178,7 +178,9 @@ def dobc_design(
         x0 ~ N(0, I) and e0 = 0 (G7), which at zero delay term and without uncertainty tends to
         lqr's optimum trace(S). The scale s of (G5) is searched, ``alpha="search"`` moves
         alpha to lower the bound, and the automatic observer decay stays on (J does not
-        price L). ``design.cost_bound(x0, e0)`` is the bound for one initial state.
+        price L). ``design.cost_bound(x0, e0)`` is the bound for one initial state. With
+        `performance` and a given `gamma` the cost is minimised at that gamma; with
+        ``gamma=None`` gamma is minimised and the cost border holds beside it.
         ``"feasibility"``: the level t of the LMI (14) or (S11) alone. Default None:
         ``"cost"`` when Q or R is given, else ``"feasibility"``.
     **kwargs
