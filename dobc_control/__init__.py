@@ -47,7 +47,7 @@ from .analysis import (
 )
 from .dead_time import first_order_dead_time, second_order_dead_time
 from .design import ControllerObserver, dobc_design, verify_certificate
-from .exceptions import DesignError, InfeasibleLMIError, SlowObserverWarning
+from .exceptions import DesignError, InfeasibleLMIError, SlowLoopWarning, SlowObserverWarning
 from .performance import HinfPerformance, InactiveChannelWarning
 from .plotting import plot_response
 from .realisation import RealisationError, RealisationWarning
@@ -75,6 +75,7 @@ __all__ = [
     "RealisationError",
     "RealisationWarning",
     "RobustFeedback",
+    "SlowLoopWarning",
     "SlowObserverWarning",
     "TraceSample",
     "UncertainDelaySystem",

@@ -36,7 +36,7 @@ from typing import Any
 
 from ..lmi.core.data import Theorem1Data
 from ..parallel import Section
-from .roots import delay_margin
+from .delay_margins import delay_margin
 
 __all__ = ["POLL_STEP", "active_scalars", "bracket_guess", "poll_points", "warm_section"]
 
