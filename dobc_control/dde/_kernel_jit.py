@@ -17,12 +17,9 @@ import math
 import numpy as np
 from numba import njit
 
-# the constants of stepper.py
-_SAFETY = 0.9
-_MIN_FACTOR = 0.2
-_MAX_FACTOR = 10.0
-_FP_TOL = 0.1
-_FP_MAX = 12
+# the step control's constants are the numpy stepper's own (one source for both engines)
+from .stepper import _FP_MAX, _FP_TOL, _MAX_FACTOR, _MIN_FACTOR, _SAFETY
+
 _NEG_TAU = 64 * 2.220446049250313e-16
 
 # status codes of step_loop (kernel.py turns them into the numpy stepper's messages)
@@ -348,6 +345,70 @@ def _fill(t_eval, filled, t, t_new, slot, y_out):
 
 
 @njit(cache=True, nogil=True)
+def _start_output(t_eval, t0, y0, y_out, info):
+    """Fill the output times at or before t0 with y0; reset ``info``; the points filled."""
+    filled = 0
+    while filled < t_eval.size and t_eval[filled] <= t0:
+        y_out[:, filled] = y0
+        filled += 1
+    info[:] = 0.0
+    info[0], info[1] = t0, filled
+    return filled
+
+
+@njit(cache=True, nogil=True)
+def _first_step(rk, coefficients, delay, hist, span, K, tol, limits, work, info):
+    """f(t0) into ``K[0]`` (the delayed state is the constant history) and the first step:
+    the given one, or the estimate of :func:`_initial_step`; nan when f(t0) is not finite."""
+    rtol, atol, _, q1 = tol
+    max_step, first_step = limits[0], limits[1]
+    t0, tf = span
+    y0 = hist[4]
+    Jn = work[2]
+    _coefficients(t0, coefficients, Jn[0])
+    _derivative(Jn[0], y0, y0, K[0])
+    info[2] = 1
+    for c in range(y0.size):
+        if not math.isfinite(K[0, c]):
+            return math.nan
+    if math.isnan(first_step):
+        h = _initial_step(rk, coefficients, delay, hist, t0, tf, y0, K[0].copy(), rtol, atol,
+                          max_step, work, q1)  # fmt: skip
+        info[2] += 1
+        return h
+    return min(first_step, tf - t0, max_step)
+
+
+@njit(cache=True, nogil=True)
+def _accept(P, hist, window, step, y, K, sc, work, tol, t_eval, filled, filled_slot, y_out, info):
+    """Accept the step ``(t, t_new, h)``: store its continuous extension (unless the attempt
+    stored it), fill the output, move y, K, sc on. Returns the history arrays, the points
+    filled and the new state's size (for the blow-up test)."""
+    tb, ih, coef, npieces, _ = hist
+    t, t_new, h = step
+    rtol, atol, atol_scalar, _ = tol
+    y_new, sc_new = work[4], work[5]
+    if not filled_slot:
+        tb[npieces + 1] = t_new
+        ih[npieces] = 1.0 / (t_new - t)
+        _dense(P, h, y, K, coef[npieces])
+    filled = _fill(t_eval, filled, t, t_new, coef[npieces], y_out)
+    npieces += 1
+    if npieces >= coef.shape[0]:
+        tb, ih, coef, npieces, _ = _make_room(tb, ih, coef, npieces, window)
+    info[3] += 1
+    K[0, :] = K[K.shape[0] - 1]
+    y[:] = y_new
+    sc[:] = sc_new
+    info[0], info[1], info[8] = t_new, filled, npieces
+    if atol_scalar:
+        ymax = (sc_new.max() - atol[0]) / rtol
+    else:
+        ymax = np.abs(y_new).max()
+    return tb, ih, coef, npieces, filled, ymax
+
+
+@njit(cache=True, nogil=True)
 def step_loop(rk, coefficients, delay, y0, span, tol, limits, bps, t_eval, pairs, y_out, info):
     """Step one trace from ``span[0]`` to ``span[1]``, filling ``y_out[:, i]`` at ``t_eval``.
 
@@ -356,10 +417,9 @@ def step_loop(rk, coefficients, delay, y0, span, tol, limits, bps, t_eval, pairs
     blowup, max_steps)``.  Returns a status code; ``info`` receives t reached, points filled,
     nfev, naccept, nreject, nfixed_point, two numbers for the message and the stored pieces.
     """
-    b, P, nodes = rk[1], rk[3], rk[4]
-    window = delay[2]
-    rtol, atol, atol_scalar, q1 = tol
-    max_step, first_step, blowup, max_steps = limits
+    b, P, nodes, window = rk[1], rk[3], rk[4], delay[2]
+    rtol, atol, _, q1 = tol
+    max_step, _, blowup, max_steps = limits
     t0, tf = span
     n, s, m, d1 = y0.size, b.size, nodes.size, P.shape[1] + 1
     beta = 0.2 / q1
@@ -372,27 +432,11 @@ def step_loop(rk, coefficients, delay, y0, span, tol, limits, bps, t_eval, pairs
             np.empty(n), np.empty(n), np.empty(n))  # fmt: skip
     K = np.zeros((s + 1, n))
     y = y0.copy()
-    filled = 0
-    while filled < t_eval.size and t_eval[filled] <= t0:
-        y_out[:, filled] = y0
-        filled += 1
-    info[:] = 0.0
-    info[0], info[1] = t0, filled
-    # f(t0): the delayed state is the constant history
-    Jn = work[2]
-    _coefficients(t0, coefficients, Jn[0])
-    _derivative(Jn[0], y, y, K[0])
-    info[2] = 1
-    for c in range(n):
-        if not math.isfinite(K[0, c]):
-            return START
-    if math.isnan(first_step):
-        hist = (tb, ih, coef, 0, y0)
-        h = _initial_step(rk, coefficients, delay, hist, t0, tf, y0, K[0].copy(), rtol, atol,
-                          max_step, work, q1)  # fmt: skip
-        info[2] += 1
-    else:
-        h = min(first_step, tf - t0, max_step)
+    filled = _start_output(t_eval, t0, y0, y_out, info)
+    hist = (tb, ih, coef, 0, y0)
+    h = _first_step(rk, coefficients, delay, hist, (t0, tf), K, tol, limits, work, info)
+    if math.isnan(h):
+        return START
     sc = np.abs(y0) * rtol + atol
     ip = 0
     t_stop = bps[0] if bps.size else tf
@@ -434,26 +478,12 @@ def step_loop(rk, coefficients, delay, y0, span, tol, limits, bps, t_eval, pairs
                     h *= max(_MIN_FACTOR, _SAFETY * err**expo)
             rejected = True
             info[4] += 1
-        # accept: store the continuous extension, fill the output, move on
-        y_new, sc_new = work[4], work[5]
-        if not filled_slot:
-            tb[npieces + 1] = t_new
-            ih[npieces] = 1.0 / (t_new - t)
-            _dense(P, h, y, K, coef[npieces])
-        filled = _fill(t_eval, filled, t, t_new, coef[npieces], y_out)
-        npieces += 1
-        if npieces >= coef.shape[0]:
-            tb, ih, coef, npieces, _ = _make_room(tb, ih, coef, npieces, window)
-        info[3] += 1
-        K[0, :] = K[s]
-        y[:] = y_new
-        sc[:] = sc_new
+        hist = (tb, ih, coef, npieces, y0)
+        tb, ih, coef, npieces, filled, ymax = _accept(
+            P, hist, window, (t, t_new, h), y, K, sc, work, tol, t_eval, filled, filled_slot,
+            y_out, info,
+        )  # fmt: skip
         t = t_new
-        info[0], info[1], info[8] = t, filled, npieces
-        if atol_scalar:
-            ymax = (sc_new.max() - atol[0]) / rtol
-        else:
-            ymax = np.abs(y_new).max()
         if ymax > blowup:
             info[6] = ymax
             return BLOWUP

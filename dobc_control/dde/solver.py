@@ -11,6 +11,7 @@ is read from its own continuous extensions (:class:`~dobc_control.dde.history.De
 from __future__ import annotations
 
 import bisect
+import functools
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
@@ -317,23 +318,7 @@ def solve_dde(
     stepper = stepper_class(setup, bps, on_drop=output.flush if setup.t_eval is not None else None)
     output.history = stepper.history
 
-    def result(status: int, message: str) -> DDEResult:
-        t_out, y_out = output.arrays(stepper.t)
-        return DDEResult(
-            t=t_out,
-            y=y_out,
-            sol=stepper.history if setup.dense_output else None,
-            nfev=stepper.nfev,
-            naccept=stepper.naccept,
-            nreject=stepper.nreject,
-            nfixed_point=stepper.nfixed_point,
-            breakpoints=bps,
-            breakpoint_orders=bp_orders,
-            stored_pieces=stepper.history.n_pieces,
-            status=status,
-            message=message,
-            success=status == 0,
-        )
+    result = functools.partial(_result, setup, stepper, output, bps, bp_orders)
 
     if stepper.start_failure is not None:
         return result(-1, stepper.start_failure)
@@ -356,3 +341,23 @@ def solve_dde(
             return result(0, "The solver successfully reached the end of the integration interval.")
         if stepper.naccept >= max_steps:
             return result(-1, f"maximum number of steps ({max_steps}) reached at t = {t!r}")
+
+
+def _result(setup, stepper, output, bps, bp_orders, status: int, message: str) -> DDEResult:
+    """The DDEResult of a run that ended with `status` (0: reached tf) and `message`."""
+    t_out, y_out = output.arrays(stepper.t)
+    return DDEResult(
+        t=t_out,
+        y=y_out,
+        sol=stepper.history if setup.dense_output else None,
+        nfev=stepper.nfev,
+        naccept=stepper.naccept,
+        nreject=stepper.nreject,
+        nfixed_point=stepper.nfixed_point,
+        breakpoints=bps,
+        breakpoint_orders=bp_orders,
+        stored_pieces=stepper.history.n_pieces,
+        status=status,
+        message=message,
+        success=status == 0,
+    )

@@ -19,6 +19,7 @@ per trace, or a callable that maps times (m, B) to trace ``b``'s delays at colum
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Sequence
 
 import numpy as np
@@ -487,28 +488,7 @@ def solve_dde_traces(
         return kernel.solve_traces(setup, bps)
     stepper = TraceStepper(setup, [times for times, _ in bps])
 
-    def result(status: int, message: str) -> DDEResult:
-        t_out, y_out = stepper.output()
-        lowest: dict[float, int] = {}
-        for times, orders in bps:
-            for t, o in zip(times.tolist(), orders.tolist(), strict=True):
-                lowest[t] = min(o, lowest.get(t, o))
-        merged = np.array(sorted(lowest))
-        return DDEResult(
-            t=t_out,
-            y=y_out,
-            sol=None,
-            nfev=stepper.nfev,
-            naccept=int(stepper.naccept.max()),
-            nreject=int(stepper.nreject.max()),
-            nfixed_point=int(stepper.nfixed_point.max()),
-            breakpoints=merged,
-            breakpoint_orders=np.array([lowest[t] for t in merged.tolist()], dtype=int),
-            stored_pieces=int(stepper.history.n_pieces.max()),
-            status=status,
-            message=message,
-            success=status == 0,
-        )
+    result = functools.partial(_traces_result, stepper, bps)
 
     if stepper.start_failure is not None:
         return result(-1, stepper.start_failure)
@@ -542,4 +522,30 @@ def _check_per_trace_delays(setup: DDESetup) -> None:
     raise ValueError(
         "tau must be a constant per trace or a callable mapping times of shape (m, B) to "
         "each trace's delays at its own column (for example a profiles.DelayStack)"
+    )
+
+
+def _traces_result(stepper, bps, status: int, message: str) -> DDEResult:
+    """The DDEResult of the batch: every trace's output, and the breakpoints of all traces
+    with the lowest order each one has in any trace."""
+    t_out, y_out = stepper.output()
+    lowest: dict[float, int] = {}
+    for times, orders in bps:
+        for t, o in zip(times.tolist(), orders.tolist(), strict=True):
+            lowest[t] = min(o, lowest.get(t, o))
+    merged = np.array(sorted(lowest))
+    return DDEResult(
+        t=t_out,
+        y=y_out,
+        sol=None,
+        nfev=stepper.nfev,
+        naccept=int(stepper.naccept.max()),
+        nreject=int(stepper.nreject.max()),
+        nfixed_point=int(stepper.nfixed_point.max()),
+        breakpoints=merged,
+        breakpoint_orders=np.array([lowest[t] for t in merged.tolist()], dtype=int),
+        stored_pieces=int(stepper.history.n_pieces.max()),
+        status=status,
+        message=message,
+        success=status == 0,
     )
