@@ -347,7 +347,8 @@ def max_delay(
     >>> from dobc_control.examples import bounded_delay
     >>> plant, exo = bounded_delay.plant(), bounded_delay.exosystem()
     >>> best = dc.max_delay(plant, exo, tau_cap=1.5, tol=0.5, gain_bound=1.0)
-    >>> best.lmi, bool(best.value >= 1.0), best.design.tau_max == best.value
+    >>> lo, hi = best.bracket
+    >>> best.lmi, bool(hi - lo <= 0.5), best.design.tau_max == best.value == lo
     ('(S11)', True, True)
     """
     _check_plant(plant)

@@ -222,6 +222,14 @@ def dobc_design(
         (14) (or (S11)) could not be certified feasible at `alpha` (`scalars`), or anywhere the
         search looked.
 
+    See Also
+    --------
+    verify_certificate : the numpy check of (14) at given matrices.
+    simulate : the loop with its true delay and uncertainty.
+    analyse_design : roots, delay margins and robustness margins of a design.
+    max_delay : the largest delay bound the delay-dependent LMI certifies.
+    robust_state_feedback : the H-infinity baseline without observer.
+
     Examples
     --------
     >>> import dobc_control as dc
@@ -595,6 +603,22 @@ def verify_certificate(
     CertificateReport
         ``feasible``, ``max_eig``, the smallest eigenvalues of X, P1_bar, P2, the largest of each
         diagonal block of (14), the violated blocks, and the implied K, L.
+
+    See Also
+    --------
+    dobc_design : solves (14) and checks its certificate the same way.
+    dobc_control.lmi.theorem1.CertificateReport : the verdict.
+
+    Examples
+    --------
+    The paper's printed solution violates (14), in its observer block:
+
+    >>> import dobc_control as dc
+    >>> from dobc_control.examples import fighter
+    >>> r = dc.verify_certificate(
+    ...     fighter.plant(), fighter.exosystem(), fighter.PRINTED_CERTIFICATE, fighter.ALPHA)
+    >>> bool(r.feasible), list(r.violated_blocks), round(r.max_eig, 4)
+    (False, ['Lambda22'], 4.9476)
     """
     return check_certificate(Theorem1Data.from_models(plant, exo), check_alpha(alpha), certificate)
 

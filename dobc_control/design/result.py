@@ -120,6 +120,23 @@ class ControllerObserver:
     expected_cost : float or None
         The certified bound on E[J] for x0 ~ N(0, I) and e0 = 0 (G7), recomputed with numpy
         from the certificate; see :meth:`cost_bound` for one initial state.
+
+    See Also
+    --------
+    dobc_design : returns it, certified.
+    simulate : the loop it closes.
+
+    Examples
+    --------
+    The pair of the paper's printed gains (u = K x - d_hat):
+
+    >>> import dobc_control as dc
+    >>> from dobc_control.examples import fighter
+    >>> pair = dc.ControllerObserver.from_gains(
+    ...     fighter.plant(), fighter.exosystem(), fighter.K_PRINTED, fighter.L_PRINTED)
+    >>> controller, observer = pair
+    >>> pair.K.shape, controller.ninputs, observer.nstates
+    ((2, 3), 5, 3)
     """
 
     controller: PicklableStateSpace
