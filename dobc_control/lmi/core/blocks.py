@@ -15,11 +15,14 @@ limit, published numbers).
 
 from __future__ import annotations
 
+from collections.abc import Mapping
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+from numpy.typing import NDArray
 
-__all__ = ["is_picos", "matmul", "observer_block"]
+__all__ = ["BlockLayout", "is_picos", "matmul", "observer_block"]
 
 
 def is_picos(value: Any) -> bool:
@@ -50,3 +53,61 @@ def observer_block(W: Any, B: Any, V: Any, P2: Any, H: Any) -> Any:
     HBV = matmul(H, B, V)
     P2W = matmul(P2, W)
     return P2W + P2W.T + HBV + HBV.T
+
+
+@dataclass(frozen=True)
+class BlockLayout:
+    """The block rows of a symmetric block matrix, by name, with their sizes.
+
+    One layout gives both transcriptions of an LMI their shape: :meth:`picos` assembles the
+    PICOS matrix from its upper blocks (for the solver), :meth:`numpy` the numpy matrix from
+    the same keys (for the check), and :meth:`slices` the rows of each block. A block row of
+    size 0 is absent (the uncertainty rows of a plant without uncertainty, say). Blocks are
+    keyed ``(row, column)`` by name or position; a block not given is zero, a lower one the
+    transpose of its upper twin.
+    """
+
+    names: tuple[str, ...]
+    sizes: tuple[int, ...]
+
+    def index(self, key: str | int) -> int:
+        return key if isinstance(key, int) else self.names.index(key)
+
+    def slices(self) -> dict[str, slice]:
+        """The rows (and columns) of each block, by name."""
+        offsets = np.concatenate([[0], np.cumsum(self.sizes)]).astype(int)
+        return {
+            name: slice(int(offsets[k]), int(offsets[k + 1])) for k, name in enumerate(self.names)
+        }
+
+    def _keyed(self, upper: Mapping[tuple[Any, Any], Any]) -> dict[tuple[int, int], Any]:
+        return {(self.index(i), self.index(j)): block for (i, j), block in upper.items()}
+
+    def numpy(self, upper: Mapping[tuple[Any, Any], Any]) -> NDArray:
+        """The symmetric numpy matrix of the upper blocks (round-off asymmetry dropped)."""
+        spans = list(self.slices().values())
+        size = sum(self.sizes)
+        M = np.zeros((size, size))
+        for (i, j), block in self._keyed(upper).items():
+            M[spans[i], spans[j]] = block
+            M[spans[j], spans[i]] = np.transpose(block)
+        return 0.5 * (M + M.T)
+
+    def picos(self, upper: Mapping[tuple[Any, Any], Any]) -> Any:
+        """The PICOS block matrix of the upper blocks, over the block rows present."""
+        import picos
+
+        keyed = self._keyed(upper)
+        present = [k for k, size in enumerate(self.sizes) if size > 0]
+        rows = []
+        for i in present:
+            row = []
+            for j in present:
+                if (i, j) in keyed:
+                    row.append(keyed[i, j])
+                elif (j, i) in keyed:
+                    row.append(keyed[j, i].T)
+                else:
+                    row.append(0)
+            rows.append(row)
+        return picos.block(rows)

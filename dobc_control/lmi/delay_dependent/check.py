@@ -15,9 +15,9 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ..core.blocks import observer_block
 from ..core.data import Theorem1Data
 from ..theorem1.check import implied_gains
+from .blocks import s11_blocks, s11_layout
 
 __all__ = ["DelayDependentReport", "check_delay_dependent_certificate", "delay_dependent_matrix"]
 
@@ -133,54 +133,9 @@ def delay_dependent_matrix(
         h, mu (None: unknown) and beta of (S2)-(S4).
     """
     c = _matrices(data, certificate)
-    X, P2, H, Y = c["X"], c["P2"], c["H"], c["Y"]
-    Q, R, Z, S = c["Q_bar"], c["R_bar"], c["Z_bar"], c["S_bar"]
-    A, Ad, B, W, V = data.A, data.Ad, data.B, data.W, data.V
-    D, E1, E2 = data.Dunc, data.E1, data.E2
-    n, _, q, p, r = data.sizes
-    eps, rho = scalars
-    h, beta = tau_max, decay_rate
-    g = math.exp(-2 * beta * h)
-    mu_term = 0.0 if tau_rate is None else 1.0
-    rate = 0.0 if tau_rate is None else tau_rate
-
-    closed = A @ X + B @ Y  # (A + B K) X
-    upper = {
-        (0, 0): closed + closed.T + 2 * beta * X + mu_term * Q + R - g * Z,
-        (0, 1): B @ V,
-        (0, 2): Ad @ X + g * (Z - S),
-        (0, 3): g * S,
-        (0, 5): closed.T,
-        (1, 1): observer_block(W, B, V, P2, H) + 2 * beta * P2,
-        (1, 5): (B @ V).T,
-        (2, 2): -mu_term * (1 - rate) * g * Q - g * (2 * Z - S - S.T),
-        (2, 3): g * (Z - S),
-        (2, 5): (Ad @ X).T,
-        (3, 3): -g * (R + Z),
-        (5, 5): rho**2 * h**2 * Z - 2 * rho * X,
-    }
-    sizes = [n, q, n, n, 0, n, 0]
-    if data.has_uncertainty:
-        se = math.sqrt(eps)
-        sizes[4], sizes[6] = p, r
-        upper.update(
-            {
-                (0, 4): D / se,
-                (1, 4): H @ D / se,
-                (4, 4): -np.eye(p),
-                (4, 5): D.T / se,
-                (0, 6): se * X @ E1.T,
-                (2, 6): se * X @ E2.T,
-                (6, 6): -np.eye(r),
-            }
-        )
-    offsets = np.concatenate([[0], np.cumsum(sizes)])
-    slices = [slice(offsets[k], offsets[k + 1]) for k in range(len(sizes))]
-    M = np.zeros((offsets[-1], offsets[-1]))
-    for (i, j), block in upper.items():
-        M[slices[i], slices[j]] = block
-        M[slices[j], slices[i]] = block.T
-    return 0.5 * (M + M.T), slices
+    upper = s11_blocks(data, scalars, c, h=tau_max, beta=decay_rate, tau_rate=tau_rate)
+    layout = s11_layout(data)
+    return layout.numpy(upper), list(layout.slices().values())
 
 
 def check_delay_dependent_certificate(

@@ -26,7 +26,8 @@ from ..core.cost import (
 from ..core.data import Theorem1Data
 from ..core.size import SDPSize
 from ..theorem1.cost_model import COST_MARGIN
-from .model import DelayDependentProblem, _s11_blocks, _symmetric_rows, delay_dependent_size
+from .blocks import s11_blocks, s11_layout
+from .model import DelayDependentProblem, delay_dependent_size
 
 __all__ = ["build_dd_cost_problem", "dd_cost_size"]
 
@@ -70,8 +71,8 @@ def build_dd_cost_problem(
     if tau_rate is not None:
         unknowns["Q_bar"] = picos.SymmetricVariable("Q_bar", n)
     h, beta = float(tau_max), float(decay_rate)
-    upper = _s11_blocks(data, scalars, unknowns, h=h, beta=beta, tau_rate=tau_rate)
-    inner = picos.block(_symmetric_rows(upper))
+    upper = s11_blocks(data, scalars, unknowns, h=h, beta=beta, tau_rate=tau_rate)
+    inner = s11_layout(data).picos(upper)
     k = weights.columns
     Gx = cost_columns(weights, X, Y)
     G = picos.block([[Gx], [np.zeros((inner.shape[0] - n, k))]])

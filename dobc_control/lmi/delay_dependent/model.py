@@ -15,7 +15,6 @@ as an optimum t >= 0 instead of a solver failure. The numpy check is
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -26,6 +25,7 @@ from ..core.data import Theorem1Data
 from ..core.posing import pose_level
 from ..core.size import SDPSize, sdp_size
 from ..core.solve import read_values
+from .blocks import s11_blocks, s11_layout
 
 __all__ = [
     "DD_UNKNOWNS",
@@ -131,8 +131,8 @@ def build_delay_dependent_problem(
         Q = picos.SymmetricVariable("Q_bar", n)
         unknowns["Q_bar"] = Q
 
-    upper = _s11_blocks(data, scalars, unknowns, h=h, beta=beta, tau_rate=tau_rate)
-    lmi = picos.block(_symmetric_rows(upper))
+    upper = s11_blocks(data, scalars, unknowns, h=h, beta=beta, tau_rate=tau_rate)
+    lmi = s11_layout(data).picos(upper)
 
     # (S5): positivity of the functional and the reciprocally convex matrix (S7).
     positives = [P2, R, Z, picos.block([[Z, S], [S.T, Z]])]
@@ -149,81 +149,3 @@ def build_delay_dependent_problem(
         lmi, positives=positives, unknowns=unknowns, bound=bound, levelled=decay
     )
     return DelayDependentProblem(problem=problem, unknowns=unknowns, level=t, lmi=lmi, n=n)
-
-
-def _symmetric_rows(upper: dict[tuple[int, int], object]) -> list[list[object]]:
-    """The rows of the symmetric block matrix whose upper blocks are given (0 elsewhere)."""
-    present = sorted({i for i, _ in upper})
-    rows = []
-    for i in present:
-        row = []
-        for j in present:
-            if (i, j) in upper:
-                row.append(upper[i, j])
-            elif (j, i) in upper:
-                row.append(upper[j, i].T)  # type: ignore[attr-defined]
-            else:
-                row.append(0)
-        rows.append(row)
-    return rows
-
-
-def _s11_blocks(
-    data: Theorem1Data,
-    scalars: tuple[float, float],
-    unknowns: dict[str, picos.expressions.AffineExpression],
-    *,
-    h: float,
-    beta: float,
-    tau_rate: float | None,
-) -> dict[tuple[int, int], object]:
-    """The upper blocks of (S11), keyed (row, column)."""
-    _, _, _, p, r = data.sizes
-    eps, rho = scalars
-    g = math.exp(-2 * beta * h)
-    C = picos.Constant
-    A, Ad, B = C("A", data.A), C("Ad", data.Ad), C("B", data.B)
-    W, V = C("W", data.W), C("V", data.V)
-    X, P2, H, Y = (unknowns[k] for k in ("X", "P2", "H", "Y"))
-    R, Z, S = (unknowns[k] for k in ("R_bar", "Z_bar", "S_bar"))
-    known_rate = tau_rate is not None
-    Q = unknowns.get("Q_bar")
-    # (S11), upper blocks keyed (row, column); rows are x, e, x(t - tau), x(t - h), pi_hat,
-    # then the Schur rows xdot (S10) and eps^(1/2) E (S8); see the theory page.
-    AXBY = A * X + B * Y
-    M11 = AXBY + AXBY.T + 2 * beta * X + R - g * Z
-    M33 = -g * (2 * Z - S - S.T)
-    if known_rate:
-        M11 += Q
-        M33 += -(1 - tau_rate) * g * Q
-    upper = {
-        (0, 0): M11,
-        (0, 1): B * V,
-        (0, 2): Ad * X + g * (Z - S),
-        (0, 3): g * S,
-        (0, 5): AXBY.T,
-        (1, 1): observer_block(W, B, V, P2, H) + 2 * beta * P2,
-        (1, 5): V.T * B.T,
-        (2, 2): M33,
-        (2, 3): g * (Z - S),
-        (2, 5): X * Ad.T,
-        (3, 3): -g * (R + Z),
-        # (S10): -X (h^2 Z_bar)^-1 X <= rho^2 h^2 Z_bar - 2 rho X.
-        (5, 5): rho**2 * h**2 * Z - 2 * rho * X,
-    }
-    if data.has_uncertainty:
-        # (S8) with pi = pi_hat / sqrt(eps): both new diagonal blocks are -I.
-        D, E1, E2 = C("D", data.Dunc), C("E1", data.E1), C("E2", data.E2)
-        se = math.sqrt(eps)
-        upper.update(
-            {
-                (0, 4): D / se,
-                (1, 4): H * D / se,
-                (4, 4): -picos.I(p),
-                (4, 5): D.T / se,
-                (0, 6): se * X * E1.T,
-                (2, 6): se * X * E2.T,
-                (6, 6): -picos.I(r),
-            }
-        )
-    return upper

@@ -15,8 +15,8 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ..core.blocks import observer_block
 from ..core.data import Theorem1Data
+from .blocks import lmi14_blocks, lmi14_layout
 
 __all__ = ["CertificateReport", "check_certificate", "implied_gains", "lmi14_matrix"]
 
@@ -179,60 +179,10 @@ def lmi14_matrix(
         Row (and column) ranges of the diagonal blocks, in the order of ``BLOCK_NAMES``.
     """
     c = _certificate_matrices(data, certificate)
-    X, P1, P2, H, Y = c["X"], c["P1_bar"], c["P2"], c["H"], c["Y"]
-    Q1, Q2, Q3, Q4 = c["Q1_bar"], c["Q2_bar"], c["Q3_bar"], c["Q4_bar"]
-    A, Ad, B, W, V = data.A, data.Ad, data.B, data.W, data.V
-    D, E1, E2 = data.Dunc, data.E1, data.E2
-    a1, a2, a3, a4 = alpha
-    n, _, q, p, r = data.sizes
-
-    beta = decay_rate
-    L11 = A @ X + B @ Y + X @ A.T + Y.T @ B.T + P1 - Q1 - Q1.T + (a1 + a2) * D @ D.T
-    L11 = L11 + 2 * beta * X  # (S12)
-    L12 = B @ V - Q4
-    L13 = Ad @ X - Q2 + Q1.T
-    L14 = -Q3 + Q1.T
-    L22 = observer_block(W, B, V, P2, H) + 2 * beta * P2
-    L23 = Q4.T
-    L24 = Q4.T
-    # (S12): exp(-2 beta tau_max) <= exp(-2 beta tau) on the delayed P1 term; 1 when beta = 0.
-    L33 = (data.tau_rate - 1) * np.exp(-2 * beta * data.tau_max) * P1 + Q2 + Q2.T
-    L34 = Q3 + Q2.T
-    L44 = Q3 + Q3.T
-    upper = {
-        (0, 0): L11,
-        (0, 1): L12,
-        (0, 2): L13,
-        (0, 3): L14,
-        (1, 1): L22,
-        (1, 2): L23,
-        (1, 3): L24,
-        (2, 2): L33,
-        (2, 3): L34,
-        (3, 3): L44,
-    }
-    sizes = [n, q, n, n]
-    if data.has_uncertainty:
-        sizes += [r, p, r]
-        upper.update(
-            {
-                (0, 4): X @ E1.T,
-                (1, 5): H @ D,
-                (2, 6): X @ E2.T,
-                (4, 4): -np.eye(r) / (1 / a1 + 1 / a3),
-                (5, 5): -np.eye(p) / (a3 + a4),
-                (6, 6): -np.eye(r) / (1 / a2 + 1 / a4),
-            }
-        )
-    offsets = np.concatenate([[0], np.cumsum(sizes)])
-    slices = [slice(offsets[k], offsets[k + 1]) for k in range(len(sizes))]
-    M = np.zeros((offsets[-1], offsets[-1]))
-    for (i, j), block in upper.items():
-        M[slices[i], slices[j]] = block
-        if i != j:
-            M[slices[j], slices[i]] = block.T
-    # Diagonal blocks such as L11 are symmetric in exact arithmetic; drop round-off.
-    return 0.5 * (M + M.T), slices
+    layout = lmi14_layout(data)
+    M = layout.numpy(lmi14_blocks(data, alpha, c, decay_rate=decay_rate))
+    present = [s for s, size in zip(layout.slices().values(), layout.sizes, strict=True) if size]
+    return M, present
 
 
 def implied_gains(

@@ -21,6 +21,7 @@ from ..core.data import Theorem1Data
 from ..core.posing import pose_level
 from ..core.size import SDPSize, sdp_size
 from ..core.solve import read_values
+from .blocks import lmi14_blocks, lmi14_layout
 
 __all__ = ["UNKNOWNS", "Theorem1Problem", "build_theorem1_problem", "theorem1_size"]
 
@@ -119,8 +120,9 @@ def build_theorem1_problem(
         "Q3_bar": Q3,
         "Q4_bar": Q4,
     }
-    rows, L22 = _lmi14_rows(data, alpha, unknowns, float(decay_rate), normalised)
-    M = picos.block(rows)
+    upper = lmi14_blocks(data, alpha, unknowns, decay_rate=decay_rate, normalised=normalised)
+    M = lmi14_layout(data).picos(upper)
+    L22 = observer_block(data.W, data.B, data.V, P2, H)
 
     positives = [X, P1, P2]
     if gain_bound is not None:
@@ -140,64 +142,3 @@ def build_theorem1_problem(
         norm_variables=True,
     )
     return Theorem1Problem(problem=problem, unknowns=unknowns, level=t, lmi=M)
-
-
-def _lmi14_rows(
-    data: Theorem1Data,
-    alpha: tuple[float, float, float, float],
-    unknowns: dict[str, picos.expressions.AffineExpression],
-    beta: float,
-    normalised: bool,
-) -> tuple[list[list[object]], picos.expressions.AffineExpression]:
-    """The block rows of (14) (of (S12) with the decay `beta`), and Lambda22 without decay."""
-    _, _, _, p, r = data.sizes
-    a1, a2, a3, a4 = alpha
-    C = picos.Constant
-    A, Ad, B = C("A", data.A), C("Ad", data.Ad), C("B", data.B)
-    W, V = C("W", data.W), C("V", data.V)
-    tau_D = data.tau_rate
-    X, P1, P2, H, Y = (unknowns[k] for k in ("X", "P1_bar", "P2", "H", "Y"))
-    Q1, Q2, Q3, Q4 = (unknowns[k] for k in ("Q1_bar", "Q2_bar", "Q3_bar", "Q4_bar"))
-
-    # The blocks of (14), named as in the paper.
-    L11 = A * X + B * Y + X * A.T + Y.T * B.T + P1 - Q1 - Q1.T
-    if beta > 0:
-        L11 += 2 * beta * X  # (S12)
-    if data.has_uncertainty:
-        Dunc, E1, E2 = C("D", data.Dunc), C("E1", data.E1), C("E2", data.E2)
-        L11 += (a1 + a2) * (Dunc * Dunc.T)
-    L12 = B * V - Q4
-    L13 = Ad * X - Q2 + Q1.T
-    L14 = -Q3 + Q1.T
-    L22 = observer_block(W, B, V, P2, H)
-    L23 = Q4.T
-    L24 = Q4.T
-    L33 = (tau_D - 1) * P1 + Q2 + Q2.T
-    L22_decayed = L22
-    if beta > 0:
-        # (S12): the decay weight of the P1 integral, at its worst over 0 <= tau <= tau_max.
-        L22_decayed = L22 + 2 * beta * P2
-        L33 = (tau_D - 1) * np.exp(-2 * beta * data.tau_max) * P1 + Q2 + Q2.T
-    L34 = Q3 + Q2.T
-    L44 = Q3 + Q3.T
-
-    rows = [
-        [L11, L12, L13, L14],
-        [L12.T, L22_decayed, L23, L24],
-        [L13.T, L23.T, L33, L34],
-        [L14.T, L24.T, L34.T, L44],
-    ]
-    if data.has_uncertainty:
-        # The Schur-complement columns of (14): X E1', H D, X E2' against the scaled identities.
-        c5, c6, c7 = 1 / (1 / a1 + 1 / a3), 1 / (a3 + a4), 1 / (1 / a2 + 1 / a4)
-        s5, s6, s7 = (1 / np.sqrt(c) if normalised else 1.0 for c in (c5, c6, c7))
-        rows[0] += [s5 * X * E1.T, 0, 0]
-        rows[1] += [0, s6 * H * Dunc, 0]
-        rows[2] += [0, 0, s7 * X * E2.T]
-        rows[3] += [0, 0, 0]
-        rows += [
-            [s5 * E1 * X, 0, 0, 0, -c5 * s5**2 * np.eye(r), 0, 0],
-            [0, s6 * Dunc.T * H.T, 0, 0, 0, -c6 * s6**2 * np.eye(p), 0],
-            [0, 0, s7 * E2 * X, 0, 0, 0, -c7 * s7**2 * np.eye(r)],
-        ]
-    return rows, L22
