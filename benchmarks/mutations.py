@@ -76,6 +76,7 @@ GAMMA = "tests/test_hinf_gamma.py"
 
 INPUT = "tests/test_input_delay.py"
 COST = "tests/test_cost_design.py"
+ANCHORS = "tests/test_theorem1_anchors.py"
 
 MUTANTS: list[Mutant] = [
     # -- (I9), the input-delay family, and its loop u(t - h)
@@ -106,42 +107,52 @@ MUTANTS: list[Mutant] = [
     # -- (S11): the three that certified unstable loops
     _m(
         "s11-exp-weight-on-Z",
-        "(S11) M11: R - g Z becomes R - Z (both copies)",
-        [("R - g * Z", "R - Z", 2)],
+        "(S11) M11: R - g Z becomes R - Z (the one source of the model and the check)",
+        [("R - g * Z", "R - Z", 1)],
         [LIMITS + "::test_decay_rate_at_its_limit_against_exact_roots", ORIG],
     ),
     _m(
         "s11-decay-on-X",
-        "(S11) M11: 2 beta X becomes beta X (both copies)",
-        [("+ 2 * beta * X + ", "+ beta * X + ", 2)],
+        "(S11) M11: 2 beta X becomes beta X (the one source of the model and the check)",
+        [("+ 2 * beta * X + ", "+ beta * X + ", 1)],
         [LIMITS + "::test_decay_rate_at_its_limit_against_exact_roots", ORIG],
     ),
     _m(
         "s11-s-procedure-scaling",
-        "(S11) (0,4): D / sqrt(eps) becomes D * sqrt(eps) (both copies)",
-        [("(0, 4): D / se", "(0, 4): D * se", 2)],
+        "(S11) (0,4): D / sqrt(eps) becomes D * sqrt(eps) (the one source)",
+        [("(0, 4): D / se", "(0, 4): D * se", 1)],
         [LIMITS + "::test_uncertainty_scale_at_its_limit_against_sampled_F", ORIG],
+    ),
+    # -- (14), its blocks written once for the model and the check (theorem1/blocks.py)
+    _m(
+        "lmi14-Q1-transpose",
+        "(14) Lambda13: Q1_bar' becomes Q1_bar (the one source of the model and the check)",
+        [("(0, 2): matmul(Ad, X) - Q2 + Q1.T", "(0, 2): matmul(Ad, X) - Q2 + Q1", 1)],
+        [ANCHORS + "::test_both_transcriptions_equal_the_matrix_built_from_the_proof"],
+    ),
+    _m(
+        "lmi14-delayed-P1-rate",
+        "(14) Lambda33: (tau_D - 1) P1_bar becomes -P1_bar (the one source)",
+        [("(data.tau_rate - 1) * weight * P1", "-weight * P1", 1)],
+        [ANCHORS + "::test_fighter_level_matches_an_independent_cvxpy_model"],
     ),
     # -- (S11): the slack ones
     _m(
         "s11-g-on-S",
-        "(S11) (0,3): g S becomes S (both copies)",
-        [("(0, 3): g * S", "(0, 3): S", 2)],
+        "(S11) (0,3): g S becomes S (the one source)",
+        [("(0, 3): g * S", "(0, 3): S", 1)],
         [ORIG],
     ),
     _m(
         "s11-g-on-Q",
-        "(S11) (2,2): -(1 - mu) g Q loses its g (both copies)",
-        [
-            ("-(1 - tau_rate) * g * Q", "-(1 - tau_rate) * Q", 1),
-            ("-mu_term * (1 - rate) * g * Q", "-mu_term * (1 - rate) * Q", 1),
-        ],
+        "(S11) (2,2): -(1 - mu) g Q loses its g (the one source)",
+        [("M33 - (1 - tau_rate) * g * Q", "M33 - (1 - tau_rate) * Q", 1)],
         [ORIG],
     ),
     _m(
         "s11-Ad-transpose",
-        "(S11) (2,5): X Ad' becomes Ad X (both copies)",
-        [("(2, 5): X * Ad.T", "(2, 5): Ad * X", 1), ("(2, 5): (Ad @ X).T", "(2, 5): Ad @ X", 1)],
+        "(S11) (2,5): X Ad' becomes Ad X (the one source)",
+        [("(2, 5): matmul(X, Ad.T)", "(2, 5): matmul(Ad, X)", 1)],
         [ORIG],
     ),
     # -- the H-infinity border
