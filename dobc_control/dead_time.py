@@ -176,6 +176,11 @@ def first_order_dead_time(gain: float, time_constant: float, dead_time: float, *
         Any keyword of :class:`~dobc_control.UncertainDelaySystem` (``input_delay_max``,
         ``input_delay_rate``, ``Dunc``, ``E1``, ``name``, ...).
 
+    See Also
+    --------
+    second_order_dead_time : the second-order plant.
+    UncertainDelaySystem.from_system : any transfer function, with a dead time.
+
     Examples
     --------
     >>> import dobc_control as dc
@@ -211,6 +216,18 @@ def second_order_dead_time(
         L >= 0, the input delay.
     **plant
         Any keyword of :class:`~dobc_control.UncertainDelaySystem`.
+
+    See Also
+    --------
+    first_order_dead_time : the first-order plant.
+    UncertainDelaySystem.from_system : any transfer function, with a dead time.
+
+    Examples
+    --------
+    >>> import dobc_control as dc
+    >>> plant = dc.second_order_dead_time(1.0, (2.0, 0.5), 1.5)
+    >>> plant.A.tolist(), plant.input_delay
+    ([[0.0, 1.0], [-1.0, -2.5]], 1.5)
     """
     from .systems import UncertainDelaySystem
 

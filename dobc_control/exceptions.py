@@ -136,6 +136,22 @@ class SlowLoopWarning(UserWarning):
     ``control.lqr(A + Ad, B, Q, R)`` (Q = I, R = I when the design has no weights): the
     certificate holds, but the state decays on a time scale an engineer would not keep. The
     guaranteed-cost objective (``objective="cost"``) minimises a bound on lqr's cost instead.
+    
+    See Also
+    --------
+    SlowObserverWarning : the same for the observer against the loop.
+    dobc_design : its ``Q``, ``R`` and ``objective="cost"`` give a design that regulates.
+
+    Examples
+    --------
+    A warning like any other: make it an error where a slow loop must not pass silently.
+
+    >>> import warnings
+    >>> import dobc_control as dc
+    >>> with warnings.catch_warnings():
+    ...     warnings.simplefilter("error", dc.SlowLoopWarning)
+    ...     issubclass(dc.SlowLoopWarning, UserWarning)
+    True
     """
 
 

@@ -30,7 +30,25 @@ __all__ = ["HinfPerformance", "InactiveChannelWarning"]
 
 
 class InactiveChannelWarning(UserWarning):
-    """A performance channel whose w enters nowhere or whose z measures nothing (issue 18)."""
+    """A performance channel whose w enters nowhere or whose z measures nothing.
+
+    Its gamma would bound nothing: ``Bw = Bxi = 0`` or ``Cz = Dz = 0``.
+
+    See Also
+    --------
+    HinfPerformance : the channel.
+
+    Examples
+    --------
+    >>> import warnings
+    >>> import numpy as np
+    >>> import dobc_control as dc
+    >>> with warnings.catch_warnings(record=True) as caught:
+    ...     warnings.simplefilter("always")
+    ...     channel = dc.HinfPerformance(Bw=np.zeros((3, 1)), Cz=np.eye(3)[:1])
+    >>> [w.category.__name__ for w in caught]
+    ['InactiveChannelWarning']
+    """
 
 
 def _two_dimensional(value: ArrayLike, name: str, shape: str, reshape: str) -> NDArray:

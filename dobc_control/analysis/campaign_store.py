@@ -49,7 +49,19 @@ SUMMARY_FIELDS = ("peak", "settling_time", "steady_state_error", "success")
 
 
 class CampaignStoreWarning(UserWarning):
-    """A batch file of a campaign store is broken; its batch is run again on resuming."""
+    """A batch file of a campaign store is broken; its batch is run again on resuming.
+
+    See Also
+    --------
+    monte_carlo : ``store=`` writes a campaign, and resumes it.
+    open_campaign : reads one back.
+
+    Examples
+    --------
+    >>> import dobc_control as dc
+    >>> issubclass(dc.CampaignStoreWarning, UserWarning)
+    True
+    """
 
 
 def time_grid(times: NDArray) -> dict[str, float | int] | list[float]:

@@ -72,6 +72,11 @@ KEEP = ("traces", "summaries")
 class TraceSample:
     """One trace's draw: its kind, seed, uncertainty realisation and delay profile.
 
+    See Also
+    --------
+    sample_traces : draws them.
+    monte_carlo : runs them.
+
     Examples
     --------
     >>> import dobc_control as dc
@@ -154,6 +159,11 @@ class MonteCarloResponse(ct.TimeResponseData):
 
     ``outputs`` has shape (signals, traces, time) with the signals of
     :func:`~dobc_control.simulate`; ``states`` (closed-loop states, traces, time).
+
+    See Also
+    --------
+    monte_carlo : returns it.
+    ClosedLoopResponse : one trace.
 
     Attributes
     ----------
