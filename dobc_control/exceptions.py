@@ -136,7 +136,7 @@ class SlowLoopWarning(UserWarning):
     ``control.lqr(A + Ad, B, Q, R)`` (Q = I, R = I when the design has no weights): the
     certificate holds, but the state decays on a time scale an engineer would not keep. The
     guaranteed-cost objective (``objective="cost"``) minimises a bound on lqr's cost instead.
-    
+
     See Also
     --------
     SlowObserverWarning : the same for the observer against the loop.
