@@ -6,7 +6,12 @@ check and the notebook tests, so it runs once).
 
 from __future__ import annotations
 
+import pytest
+
 import dobc_control as dc
+
+# One worker builds the docs once for every test that reads them (pytest-xdist).
+pytestmark = pytest.mark.xdist_group("docs")
 
 
 def test_docs_build_without_warnings(docs_build):

@@ -31,6 +31,9 @@ from urllib.parse import unquote, urljoin, urlsplit
 
 import pytest
 
+# One worker builds the docs once for every test that reads them (pytest-xdist).
+pytestmark = pytest.mark.xdist_group("docs")
+
 CHROMIUM = Path("/usr/bin/chromium")
 if not CHROMIUM.is_file():
     pytest.skip(

@@ -16,6 +16,9 @@ from pathlib import Path
 import pytest
 from conftest import DOCS_MISSING
 
+# One worker builds the docs once for every test that reads them (pytest-xdist).
+pytestmark = pytest.mark.xdist_group("docs")
+
 nbformat = pytest.importorskip("nbformat", reason="the notebook tests need nbformat")
 nbclient = pytest.importorskip("nbclient", reason="the notebook tests need nbclient")
 pytest.importorskip("ipykernel", reason="the notebook tests need ipykernel (kernel python3)")
