@@ -11,10 +11,12 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
+from typing import ClassVar
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from ..core.certificate import read_certificate
 from ..core.data import Theorem1Data
 from ..theorem1.check import implied_gains
 from .blocks import s11_blocks, s11_layout
@@ -62,6 +64,9 @@ class DelayDependentReport:
     ('DelayDependentReport', True)
     """
 
+    #: How the text display names the LMI checked.
+    LMI: ClassVar[str] = "(S11)"
+
     feasible: bool
     max_eig: float
     positive: dict[str, float]
@@ -73,7 +78,7 @@ class DelayDependentReport:
 
     def __str__(self) -> str:
         verdict = "satisfies" if self.feasible else "violates"
-        lines = [f"Certificate {verdict} LMI (S11): largest eigenvalue {self.max_eig:+.6g}"]
+        lines = [f"Certificate {verdict} LMI {self.LMI}: largest eigenvalue {self.max_eig:+.6g}"]
         lines += [f"  min eig {k}: {v:+.6g}" for k, v in self.positive.items()]
         lines.append(f"  ||K||_2 = {self.gain_norm:.6g}")
         if self.violated_blocks:
@@ -97,18 +102,7 @@ def _matrices(data: Theorem1Data, certificate: Mapping[str, ArrayLike]) -> dict[
         "Z_bar": (n, n),
         "S_bar": (n, n),
     }
-    if not isinstance(certificate, Mapping):
-        raise ValueError(f"certificate must be a mapping with keys {', '.join(expected)}")
-    missing = [key for key in expected if key not in certificate]
-    if missing:
-        raise ValueError(f"certificate is missing {', '.join(missing)}")
-    values = {}
-    for key, shape in expected.items():
-        value = np.array(certificate[key], dtype=float)
-        if value.shape != shape or not np.all(np.isfinite(value)):
-            raise ValueError(f"certificate[{key!r}] must be a finite matrix of shape {shape}")
-        values[key] = value
-    return values
+    return read_certificate(certificate, expected)
 
 
 def delay_dependent_matrix(

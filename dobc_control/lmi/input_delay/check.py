@@ -10,14 +10,16 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping
-from dataclasses import dataclass, field
+from typing import ClassVar
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.linalg import expm
 
 from ..core.blocks import observer_block
+from ..core.certificate import read_certificate
 from ..core.data import Theorem1Data
+from ..delay_dependent.check import DelayDependentReport
 from ..theorem1.check import implied_gains
 
 __all__ = [
@@ -66,47 +68,15 @@ def prediction_matrix(data: Theorem1Data, horizon: float) -> NDArray:
     return data.V @ expm(data.W * horizon)
 
 
-@dataclass(frozen=True)
-class InputDelayReport:
+class InputDelayReport(DelayDependentReport):
     """Verdict on a certificate of (I9), recomputed with numpy (fields as for (S11)'s report)."""
 
-    feasible: bool
-    max_eig: float
-    positive: dict[str, float]
-    violated_blocks: list[str]
-    gain_norm: float
-    matrix: NDArray = field(repr=False)
-    K: NDArray | None = field(default=None, repr=False)
-    L: NDArray | None = field(default=None, repr=False)
-
-    def __str__(self) -> str:
-        verdict = "satisfies" if self.feasible else "violates"
-        lines = [f"Certificate {verdict} LMI (I9): largest eigenvalue {self.max_eig:+.6g}"]
-        lines += [f"  min eig {k}: {v:+.6g}" for k, v in self.positive.items()]
-        lines.append(f"  ||K||_2 = {self.gain_norm:.6g}")
-        if self.violated_blocks:
-            lines.append("  violated: " + ", ".join(self.violated_blocks))
-        return "\n".join(lines)
-
-    @property
-    def normalised_max_eig(self) -> float:
-        return self.max_eig
+    LMI: ClassVar[str] = "(I9)"
 
 
 def _read(data: Theorem1Data, certificate: Mapping[str, ArrayLike], known_rate: bool) -> dict:
     expected = input_delay_unknowns(data, known_rate)
-    if not isinstance(certificate, Mapping):
-        raise ValueError(f"certificate must be a mapping with keys {', '.join(expected)}")
-    missing = [key for key in expected if key not in certificate]
-    if missing:
-        raise ValueError(f"certificate is missing {', '.join(missing)}")
-    values = {}
-    for key, shape in expected.items():
-        value = np.array(certificate[key], dtype=float)
-        if value.shape != shape or not np.all(np.isfinite(value)):
-            raise ValueError(f"certificate[{key!r}] must be a finite matrix of shape {shape}")
-        values[key] = value
-    return values
+    return read_certificate(certificate, expected)
 
 
 def input_delay_matrix(

@@ -15,6 +15,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from ..core.certificate import read_certificate
 from ..core.data import Theorem1Data
 from .blocks import lmi14_blocks, lmi14_layout
 
@@ -127,30 +128,7 @@ def _certificate_matrices(data: Theorem1Data, certificate: Mapping[str, ArrayLik
         "Q3_bar": (n, n),
         "Q4_bar": (n, q),
     }
-    if not isinstance(certificate, Mapping):
-        raise ValueError(
-            f"certificate must be a mapping with keys {', '.join(expected)}; "
-            f"got {type(certificate).__name__}"
-        )
-    missing = [key for key in expected if key not in certificate]
-    if missing:
-        raise ValueError(f"certificate is missing {', '.join(missing)}")
-    values = {}
-    for key, shape in expected.items():
-        try:
-            value = np.array(certificate[key], dtype=float)
-        except (TypeError, ValueError) as exc:
-            raise ValueError(f"certificate[{key!r}] must be a numeric matrix") from exc
-        if value.shape != shape:
-            raise ValueError(f"certificate[{key!r}] must have shape {shape}; got {value.shape}")
-        if not np.all(np.isfinite(value)):
-            raise ValueError(f"certificate[{key!r}] must be finite")
-        values[key] = value
-    for key in ("X", "P1_bar", "P2"):
-        asym = np.abs(values[key] - values[key].T).max(initial=0.0)
-        if asym > 1e-8 * max(1.0, np.abs(values[key]).max(initial=0.0)):
-            raise ValueError(f"certificate[{key!r}] must be symmetric (asymmetry {asym:.3g})")
-    return values
+    return read_certificate(certificate, expected, symmetric=("X", "P1_bar", "P2"))
 
 
 def lmi14_matrix(
