@@ -187,6 +187,10 @@ def run_case(
         "certified_tau_rate": design.tau_rate,
         "decay_rate": design.decay_rate,
         "gain_bound": design.gain_bound,
+        # The guaranteed cost (G1): the certified bound on E[J] for x0 ~ N(0, I) (G7), and
+        # on J from the run's own x0 (None without a cost objective).
+        "expected_cost": design.expected_cost,
+        "cost_bound_x0": _cost_at_x0(design, simulation),
         "K": design.K.tolist(),
         "L": design.L.tolist(),
         "max_eig": design.max_eig,
@@ -468,3 +472,10 @@ def _print_summary(report: dict[str, Any]) -> None:
 
 if __name__ == "__main__":  # pragma: no cover
     raise SystemExit(main())
+
+
+def _cost_at_x0(design: ControllerObserver, simulation: dict[str, Any] | None) -> float | None:
+    """The certified bound on J (G3) for the simulation's x0, recomputed with numpy."""
+    if design.Q is None or not simulation or simulation.get("x0") is None:
+        return None
+    return float(design.cost_bound(simulation["x0"]))

@@ -32,6 +32,9 @@ Format (every table but ``[plant]`` and ``[exosystem]`` is optional)::
     scalars = "search"             #   its (epsilon, rho) = [1.0, 1.0] or "search",
     decay_rate = 0.0               #   a certified decay rate, a bound on ||K|| (gain_bound),
     unknown_rate = false           #   and unknown_rate = true to drop tau_rate
+    objective = "feasibility"      # or "cost": the guaranteed cost (G1) with lqr's weights
+    Q = [[1, 0], [0, 1]]           #   n x n state weight (default identity)
+    R = [[1]]                      #   m x m weight of the feedback K x (default identity)
 
     [performance]                  # optional: the composite DOBC + H-infinity design
     Bw = [[1], [0]]                # n x nw: how the unmodelled w enters x
@@ -120,6 +123,9 @@ _DESIGN_KEYS = {
     "decay_rate",
     "gain_bound",
     "unknown_rate",
+    "objective",
+    "Q",
+    "R",
 }
 _SIM_KEYS = {"T", "x0", "xi0", "d0", "dhat0", "xi_hat0", "rtol", "atol", "delay", "uncertainty"}
 
@@ -384,7 +390,11 @@ def _design_kwargs(table: dict) -> dict[str, Any]:
     value = _number(table, "bound", "design")
     if value is not None:
         kwargs["bound"] = value
-    for key in ("solver", "method"):
+    for key in ("Q", "R"):
+        weight = _matrix(table, key, "design")
+        if weight is not None:
+            kwargs[key] = weight
+    for key in ("solver", "method", "objective"):
         if key in table:
             if not isinstance(table[key], str):
                 raise SpecError(f"spec: design.{key} must be a string")

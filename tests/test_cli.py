@@ -433,3 +433,33 @@ def test_report_holds_what_is_certified_and_says_when_a_margin_is_the_cap(tmp_pa
     assert not rate["cap_reached"] and rate["value"] < 1.0
     line = next(row for row in shown.splitlines() if row.startswith("tau_rate margin"))
     assert "cap" not in line
+
+
+def test_spec_cost_objective_reaches_the_report_and_bounds_the_simulated_cost(tmp_path):
+    """[design] objective = "cost" with Q and R: report.json carries the certified bounds, and
+    the cost J measured on the simulated run (F = 0 here, a constant delay) stays below the
+    bound for the run's x0; the exosystem is inactive (xi0 = 0) so the cost is the state's."""
+    spec = tmp_path / "cost.toml"
+    spec.write_text(
+        BASE
+        + '[design]\nobjective = "cost"\nQ = [[2, 0], [0, 1]]\nR = [[0.5]]\n'
+        + "observer_decay = 0.5\n"
+        + "[simulation]\nT = 15.0\nx0 = [1.0, -0.5]\nxi0 = [0.0]\ndhat0 = [0.0]\n"
+    )
+    import dobc_control as dc
+    from dobc_control.spec import load_spec
+
+    parsed = load_spec(spec)
+    assert parsed.options[0].objective == "cost"
+    np.testing.assert_array_equal(parsed.options[0].Q, [[2.0, 0.0], [0.0, 1.0]])
+    assert main(["design", str(spec), "--out", str(tmp_path / "r"), "--quiet"]) == 0
+    report = json.loads((tmp_path / "r" / "report.json").read_text())
+    assert report["expected_cost"] > 0 and report["cost_bound_x0"] > 0
+    design = dc.dobc_design(parsed.plant, parsed.exo, **parsed.design)
+    K = np.asarray(report["K"])
+    resp = dc.simulate(parsed.plant, parsed.exo, design, **parsed.simulation)
+    x = np.asarray(resp.outputs)[:2]
+    stage = np.einsum("it,ij,jt->t", x, np.diag([2.0, 1.0]), x)
+    stage += 0.5 * np.sum((K @ x) ** 2, axis=0)
+    measured = np.trapezoid(stage, resp.time)
+    assert 0 < measured <= report["cost_bound_x0"]
