@@ -148,7 +148,6 @@ def check_delay_dependent_certificate(
     )
     c = _matrices(data, certificate)
     n = c["X"].shape[0]
-    max_eig = float(np.linalg.eigvalsh(M)[-1])
     to_check = {
         "P2": c["P2"],
         "R_bar": c["R_bar"],
@@ -158,17 +157,31 @@ def check_delay_dependent_certificate(
     to_check["X" if gain_bound is None else "X - I"] = c["X"] - (gain_bound is not None) * np.eye(n)
     if tau_rate is not None:
         to_check["Q_bar"] = c["Q_bar"]
+    return verdict(DelayDependentReport, M, c, to_check, gain_bound)
+
+
+def verdict(
+    report: type[DelayDependentReport],
+    M: NDArray,
+    certificate: Mapping[str, NDArray],
+    positives: Mapping[str, NDArray],
+    gain_bound: float | None,
+) -> DelayDependentReport:
+    """The report of a delay-dependent check: the LMI's matrix `M` negative definite, every
+    matrix of `positives` positive definite, and ||K||_2 <= `gain_bound` recomputed from
+    K = Y X^-1 (shared by (S11) and (I9), whose unknowns X, Y, P2, H mean the same)."""
+    max_eig = float(np.linalg.eigvalsh(M)[-1])
     positive = {
         key: float(np.linalg.eigvalsh(0.5 * (value + value.T))[0]) if value.size else math.inf
-        for key, value in to_check.items()
+        for key, value in positives.items()
     }
     violated = [f"{key} > 0" for key, value in positive.items() if not value > 0]
     if not max_eig < 0:
-        violated.insert(0, "LMI (S11) < 0")
-    K, L, gain_norm, gain_violation = implied_gains(c, gain_bound)
+        violated.insert(0, f"LMI {report.LMI} < 0")
+    K, L, gain_norm, gain_violation = implied_gains(certificate, gain_bound)
     if gain_violation:
         violated.append(gain_violation)
-    return DelayDependentReport(
+    return report(
         feasible=not violated,
         max_eig=max_eig,
         positive=positive,

@@ -16,6 +16,7 @@ from numpy.typing import NDArray
 
 from ..core.data import Theorem1Data
 from ..core.size import SDPSize
+from ..delay_dependent import DelayDependent
 from ..family import FamilyOptions
 from .check import InputDelayReport, check_input_delay_certificate, input_delay_matrix
 from .model import InputDelayProblem, build_input_delay_problem, input_delay_size
@@ -75,17 +76,8 @@ class InputDelay:
             )
         return plant.tau_max, None if unknown_rate else plant.tau_rate
 
-    @staticmethod
-    def check_point(point: Any) -> tuple[float, ...]:
-        try:
-            values = tuple(float(v) for v in point)
-        except (TypeError, ValueError) as exc:
-            raise ValueError(
-                f"scalars must be (epsilon, rho) > 0 or 'search'; got {point!r}"
-            ) from exc
-        if len(values) != 2 or not all(math.isfinite(v) and v > 0 for v in values):
-            raise ValueError(f"scalars must be (epsilon, rho) > 0 or 'search'; got {point!r}")
-        return values
+    #: The same scalars (epsilon, rho) as (S11)'s, checked the same way.
+    check_point = staticmethod(DelayDependent.check_point)
 
     def describe(self) -> str:
         d = self.data

@@ -19,8 +19,7 @@ from scipy.linalg import expm
 from ..core.blocks import observer_block
 from ..core.certificate import read_certificate
 from ..core.data import Theorem1Data
-from ..delay_dependent.check import DelayDependentReport
-from ..theorem1.check import implied_gains
+from ..delay_dependent.check import DelayDependentReport, verdict
 
 __all__ = [
     "InputDelayReport",
@@ -200,24 +199,4 @@ def check_input_delay_certificate(
         if f"Q_{tag}" in c:
             to_check[f"Q_{tag}"] = c[f"Q_{tag}"]
     to_check["X" if gain_bound is None else "X - I"] = c["X"] - (gain_bound is not None) * np.eye(n)
-    positive = {
-        key: float(np.linalg.eigvalsh(0.5 * (value + value.T))[0]) if value.size else math.inf
-        for key, value in to_check.items()
-    }
-    violated = [f"{key} > 0" for key, value in positive.items() if not value > 0]
-    max_eig = float(np.linalg.eigvalsh(M)[-1])
-    if not max_eig < 0:
-        violated.insert(0, "LMI (I9) < 0")
-    K, L, gain_norm, gain_violation = implied_gains(c, gain_bound)
-    if gain_violation:
-        violated.append(gain_violation)
-    return InputDelayReport(
-        feasible=not violated,
-        max_eig=max_eig,
-        positive=positive,
-        violated_blocks=violated,
-        gain_norm=gain_norm,
-        matrix=M,
-        K=K,
-        L=L,
-    )
+    return verdict(InputDelayReport, M, c, to_check, gain_bound)  # type: ignore[return-value]
