@@ -102,20 +102,14 @@ class DelayDependent:
         return {"tau_max": o.tau_max, "tau_rate": o.tau_rate, "decay_rate": o.decay_rate}
 
     def size(self, *, observer_decay: bool) -> SDPSize:
+        shape = {
+            "known_rate": self.options.tau_rate is not None,
+            "gain_bound": self.options.gain_bound is not None,
+            "observer_decay": observer_decay,
+        }
         if self.options.cost is not None:
-            return dd_cost_size(
-                self.data,
-                self.options.cost,
-                known_rate=self.options.tau_rate is not None,
-                gain_bound=self.options.gain_bound is not None,
-                observer_decay=observer_decay,
-            )
-        return delay_dependent_size(
-            self.data,
-            known_rate=self.options.tau_rate is not None,
-            gain_bound=self.options.gain_bound is not None,
-            observer_decay=observer_decay,
-        )
+            return dd_cost_size(self.data, self.options.cost, **shape)
+        return delay_dependent_size(self.data, **shape)
 
     def build(
         self, point: tuple[float, ...], *, bound: float, observer_decay: float, normalised: bool
